@@ -24,6 +24,16 @@ angle) whose pile stands at the angle of repose of the stone (quarry stone: abou
    chaotic), hence the PILES_PER_TRIAL piles averaged per trial. The best trial is the one of least
    misfit; it is reported as failed when its angle misses the target by more than ANGLE_TOLERANCE.
 
+Round stones cannot match both an angle of repose and the threshold of motion with one coefficient:
+the rolling resistance that makes a pile of spheres stand at 40 deg (mu_r ~ 0.9) makes a surface stone
+resting on two of its own size hold against 1.33 sqrt(2 g Delta D_n50), past Izbash's band for embedded
+stone (C = 1.20); the damage of a mound under waves follows the threshold. With ``threshold`` (an Izbash
+coefficient C) the rolling resistance is set from the threshold instead, by the moment balance of that
+surface stone (:func:`orchestrator.forces.rolling_resistance_for_threshold`, checked against the DEM by
+``vofdem verify incipient-motion``), and the friction angle alone is fitted to the angle of repose
+(bounded Brent; friction hardly changes a rolling threshold). The pile then stands as steep as such
+stones can; the report says how far that is from the target.
+
 The calibrated values are written into a new case file (the input with its ``[contact]`` updated
 and the trials in a comment); the input is never overwritten.
 """
@@ -41,12 +51,13 @@ import numpy as np
 import tomli_w
 from scipy.optimize import least_squares, minimize, minimize_scalar
 
+from orchestrator import forces
 from orchestrator.config import Case, parse_case
 from orchestrator.dem_run import ParticleState
 from orchestrator.mesh import FlumeGrid
 from orchestrator.mound import build_mound, stone_radii, stone_rows
 from orchestrator.porosity import solid_fraction
-from orchestrator.postprocessing import mound_stones, state_profile
+from orchestrator.postprocessing import mound_stones, nominal_diameter, state_profile
 
 PILE_STONES = 240
 """Stones in a trial pile, in the proportions of the case's gradation."""
@@ -91,6 +102,7 @@ class Calibration:
     target_packing: float | None
     best: Trial
     trials: tuple[Trial, ...]
+    threshold: float | None = None  # the Izbash coefficient the rolling resistance was set from
 
     @property
     def angle_error(self) -> float:
@@ -128,6 +140,25 @@ def pile_case(case: Case, stones: int = PILE_STONES) -> Case:
         if stone_rows(shape, stone_radii(pile))[:, 2].max() + r_max <= shape.trapezoid.base + height:
             return pile
         height *= 1.05
+
+
+def threshold_rolling_resistance(case: Case, coefficient: float) -> float:
+    """The rolling resistance with which the case's median stone (D_n50), resting on two of its own size,
+    starts to roll at Izbash's U_c = ``coefficient`` sqrt(2 g Delta D_n50) under the case's C_D and C_L."""
+    mound = case.mound
+    if mound is None:
+        raise ValueError("case has no [mound] section: there are no stones to calibrate")
+    if not 0.0 < coefficient <= 2.0:
+        raise ValueError(f"--threshold = {coefficient}: an Izbash coefficient must be in (0, 2] "
+                         f"(exposed stone {forces.IZBASH_EXPOSED}, embedded {forces.IZBASH_EMBEDDED})")
+    dn50 = nominal_diameter(np.array([g.radius for g in mound.gradation for _ in range(g.count)]))
+    radius = 0.5 * dn50 / (math.pi / 6) ** (1 / 3)
+    speed = forces.izbash_speed(coefficient, dn50, mound.density, case.fluid.density)
+    try:
+        return forces.rolling_resistance_for_threshold(radius, speed, mound.density, case.fluid.density,
+                                                       case.morison.drag, case.morison.lift)
+    except ValueError as exc:
+        raise ValueError(f"--threshold = {coefficient}: {exc}") from None
 
 
 def with_contact(case: Case, rolling_friction: float, friction_angle: float) -> Case:
@@ -194,12 +225,17 @@ def run_trial(case: Case, rolling_friction: float, friction_angle: float, folder
 
 def calibrate(case: Case, target_angle: float = 40.0, friction: bool = False, target_packing: float | None = None,
               trials: int = DEFAULT_TRIALS, workdir: Path | None = None, stones: int = PILE_STONES,
-              on_trial: Callable[[Trial], None] | None = None) -> Calibration:
+              on_trial: Callable[[Trial], None] | None = None, threshold: float | None = None) -> Calibration:
     """The rolling resistance (and friction angle) whose pile stands at ``target_angle``; see the module docstring.
 
     ``trials`` bounds the number of piles; each runs in its own folder under ``workdir`` (a
-    temporary folder when None); ``on_trial`` sees each trial as it ends.
+    temporary folder when None); ``on_trial`` sees each trial as it ends. With ``threshold`` the rolling
+    resistance comes from that Izbash coefficient and only the friction angle is fitted (with
+    ``friction``; without it, one trial measures the angle the case's friction gives).
     """
+    fixed_rolling = None if threshold is None else threshold_rolling_resistance(case, threshold)
+    if target_packing is not None and threshold is not None:
+        raise ValueError("--packing needs the rolling resistance free: it cannot be combined with --threshold")
     if not 0.0 < target_angle < 90.0:
         raise ValueError(f"--angle = {target_angle}: the angle of repose must be in (0, 90) degrees")
     if target_packing is not None and not 0.0 < target_packing < 1.0:
@@ -225,19 +261,21 @@ def calibrate(case: Case, target_angle: float = 40.0, friction: bool = False, ta
             return result
 
         phi0 = case.contact.friction_angle
-        if not friction:
+
+        def cost(t: Trial) -> float:
+            misfit = ((t.angle - target_angle) / ANGLE_SCALE) ** 2
+            return misfit if target_packing is None else misfit + ((t.packing - target_packing) / PACKING_SCALE) ** 2
+
+        if fixed_rolling is not None:
+            if friction:
+                minimize_scalar(lambda phi: (trial(fixed_rolling, phi).angle - target_angle) ** 2,
+                                bounds=FRICTION_BOUNDS, method="bounded", options={"xatol": 0.2, "maxiter": trials})
+            else:
+                trial(fixed_rolling, phi0)
+        elif not friction:
             minimize_scalar(lambda mu: (trial(mu, phi0).angle - target_angle) ** 2, bounds=ROLLING_BOUNDS,
                             method="bounded", options={"xatol": 0.01, "maxiter": trials})
-
-            def cost(t: Trial) -> float:
-                return abs(t.angle - target_angle)
         else:
-            packing = target_packing
-
-            def cost(t: Trial) -> float:
-                misfit = ((t.angle - target_angle) / ANGLE_SCALE) ** 2
-                return misfit if packing is None else misfit + ((t.packing - packing) / PACKING_SCALE) ** 2
-
             x0 = np.array([max(case.contact.rolling_friction, 0.5), phi0])
             # A first simplex wide enough to see past the piles' stone-scale noise.
             simplex = np.array([x0, x0 + [0.5, 0.0], x0 + [0.0, 15.0]])
@@ -245,7 +283,7 @@ def calibrate(case: Case, target_angle: float = 40.0, friction: bool = False, ta
                      bounds=[ROLLING_BOUNDS, FRICTION_BOUNDS],
                      options={"maxfev": trials, "initial_simplex": simplex, "xatol": 0.01, "fatol": 0.25})
     best = min(done, key=cost)
-    return Calibration(target_angle, target_packing, best, tuple(done))
+    return Calibration(target_angle, target_packing, best, tuple(done), threshold)
 
 
 def default_output(case_path: Path) -> Path:
@@ -278,6 +316,8 @@ def write_calibrated_case(case_path: Path, out: Path, calibration: Calibration) 
              f"{PILE_STONES} stones of its gradation",
              f"# built and released in still water; target angle of repose {calibration.target_angle:g} deg"
              + (f", packing {calibration.target_packing:.4f}" if calibration.target_packing is not None else "") + ".",
+             *([f"# Rolling resistance from the threshold of motion: a surface stone on two of its own size rolls at "
+                f"{calibration.threshold:g} sqrt(2 g Delta D_n50) (Izbash)."] if calibration.threshold is not None else []),
              f"# Best: angle {best.angle:.2f} deg (flanks {best.offshore_angle:.2f} / {best.onshore_angle:.2f}), "
              f"packing {best.packing:.4f} (areal solid fraction of the pile's core).",
              "# Trials (rolling resistance, friction angle deg -> angle of repose deg, packing):"]

@@ -198,6 +198,10 @@ def calibrate(
         help="with --friction: also hit this areal solid fraction of the pile core")] = None,
     trials: Annotated[int, typer.Option(help="most piles to pour")] = 12,
     workdir: Annotated[Path | None, typer.Option(help="keep the trials' DEM folders here (default: temporary)")] = None,
+    threshold: Annotated[float | None, typer.Option(
+        help="set the rolling resistance from the threshold of motion instead: a surface stone rolls at "
+             "C sqrt(2 g Delta D_n50), C an Izbash coefficient (0.86 exposed ... 1.20 embedded, centre 1.02); "
+             "--friction then fits the friction angle alone")] = None,
 ) -> None:
     """Fit rolling resistance (and friction) to an angle of repose with short DEM piles; write a new case file."""
     from orchestrator import calibrate as cal
@@ -218,16 +222,19 @@ def calibrate(
                           f"{t.friction_angle:.2f} deg -> angle {t.angle:.2f} deg, packing {t.packing:.4f}",
                           highlight=False)
 
-        result = cal.calibrate(model, angle, friction, packing, trials, workdir, on_trial=show)
+        result = cal.calibrate(model, angle, friction, packing, trials, workdir, on_trial=show, threshold=threshold)
         written = cal.write_calibrated_case(case, target, result)
     except (CaseError, SolverError, ValueError) as exc:
         _fail(str(exc))
     console.print(table)
     best = result.best
     console.print(f"written: {written}", highlight=False)
+    if threshold is not None:
+        console.print(f"rolling resistance {best.rolling_friction:.4f} from the threshold of motion: a surface stone "
+                      f"rolls at {threshold:g} sqrt(2 g Delta D_n50)", highlight=False)
     if abs(result.angle_error) > cal.ANGLE_TOLERANCE:
         err.print(f"[yellow]warning:[/] the best pile stands at {best.angle:.2f} deg, {result.angle_error:+.2f} deg "
-                  f"from the target" + ("" if friction else " (rolling resistance alone; try --friction)"))
+                  f"from the target" + ("" if friction else " (try --friction)"))
     print(f"calibrate: angle {best.angle:.2f} deg (target {angle:g}), rolling_friction {best.rolling_friction:.4f}, "
           f"friction_angle {best.friction_angle:.2f} deg, packing {best.packing:.4f}")
     if abs(result.angle_error) > cal.ANGLE_TOLERANCE:

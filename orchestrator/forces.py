@@ -191,6 +191,65 @@ def terminal_velocity(radius: float, rho_p: float, rho: float, c_d: float, g: fl
     return float(np.sqrt(8 * radius * g * (rho_p - rho) / (3 * rho * c_d)))
 
 
+
+IZBASH_EXPOSED, IZBASH_EMBEDDED = 0.86, 1.20
+"""Izbash's coefficients C of U_c = C sqrt(2 g Delta D): a stone lying exposed on others, one embedded among them."""
+IZBASH_CENTRE = float(np.sqrt(IZBASH_EXPOSED * IZBASH_EMBEDDED))
+"""The band's geometric centre, 1.016: the threshold of a typical stone of a mound's surface."""
+
+
+def pivot_threshold(radius: float, bed_radius: float, rho_p: float, rho: float, c_d: float, c_l: float,
+                    rolling_friction: float, g: float = GRAVITY) -> float:
+    """Current speed U_c at which a sphere of ``radius`` on two touching bed spheres rolls out (moment balance).
+
+    The stone rests on the two supports at the pivot angle theta from the vertical, sin theta = r_b / (R + r_b).
+    About the downstream contact, with drag F_D = 1/2 rho A C_D U^2 (eq. 7) and lift F_L = (C_L / C_D) F_D
+    (eq. 9) at the centre, the buoyant weight W' = (rho_p - rho) g V and the rolling resistance
+    mu_r R_eff F_n (R_eff = R r_b / (R + r_b), F_n the contact's normal force):
+
+        F_D / (W' - F_L) = (sin theta + mu' cos theta) / (cos theta - mu' sin theta) = G,   mu' = mu_r R_eff / R
+
+    so F_D = W' G / (1 + G C_L / C_D).
+    """
+    theta = np.arcsin(bed_radius / (radius + bed_radius))
+    mu = rolling_friction * (radius * bed_radius / (radius + bed_radius)) / radius
+    ratio = (np.sin(theta) + mu * np.cos(theta)) / (np.cos(theta) - mu * np.sin(theta))
+    weight = (rho_p - rho) * g * float(volume(radius))
+    drag = weight * ratio / (1.0 + ratio * c_l / c_d)
+    return float(np.sqrt(2.0 * drag / (rho * float(projected_area(radius)) * c_d)))
+
+
+def izbash_speed(coefficient: float, diameter: float, rho_p: float, rho: float, g: float = GRAVITY) -> float:
+    """Izbash's threshold U_c = C sqrt(2 g Delta D), Delta = rho_p / rho - 1 (D the nominal diameter)."""
+    return coefficient * float(np.sqrt(2.0 * g * (rho_p / rho - 1.0) * diameter))
+
+
+def izbash_band(diameter: float, rho_p: float, rho: float, g: float = GRAVITY) -> tuple[float, float]:
+    """(exposed, embedded) Izbash velocities C sqrt(2 g Delta D)."""
+    return (izbash_speed(IZBASH_EXPOSED, diameter, rho_p, rho, g), izbash_speed(IZBASH_EMBEDDED, diameter, rho_p, rho, g))
+
+
+def rolling_resistance_for_threshold(radius: float, speed: float, rho_p: float, rho: float, c_d: float,
+                                     c_l: float, g: float = GRAVITY) -> float:
+    """The rolling resistance mu_r with which a sphere of ``radius`` resting on two of its own size (the pocket
+    of a mound's surface) starts to roll at ``speed``: :func:`pivot_threshold` inverted.
+
+    The threshold rises monotonically with mu_r, from the bare pivot's (mu_r = 0) to infinity where
+    mu' tan theta = 1 (mu_r = 2 sqrt(3) for equal spheres, theta = 30 deg); a speed below the bare
+    pivot's cannot be reached by rolling resistance and is refused.
+    """
+    from scipy.optimize import brentq
+
+    def excess(mu_r: float) -> float:
+        return pivot_threshold(radius, radius, rho_p, rho, c_d, c_l, mu_r, g) - speed
+
+    if excess(0.0) > 0.0:
+        bare = pivot_threshold(radius, radius, rho_p, rho, c_d, c_l, 0.0, g)
+        raise ValueError(f"a threshold of {speed:.3f} m/s is below that of a frictionless pivot ({bare:.3f} m/s): "
+                         "no rolling resistance gives it")
+    return float(brentq(excess, 0.0, 2.0 * np.sqrt(3.0) * (1.0 - 1e-9), xtol=1e-6))
+
+
 @dataclass(frozen=True)
 class FlowField:
     """The exported kinematics as something to sample at particle centres and times.

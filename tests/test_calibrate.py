@@ -7,10 +7,12 @@ import pytest
 from typer.testing import CliRunner
 
 from orchestrator import calibrate as cal
+from orchestrator import forces
 from orchestrator.cli import app
 from orchestrator.config import load_case
 from orchestrator.dem_run import FLAG_FIXED, FLAG_MOUND, ParticleState
 from orchestrator.mound import stone_radii, stone_rows
+from orchestrator.postprocessing import nominal_diameter
 from tests.test_config import write_case
 from tests.test_mound import small_case
 
@@ -112,3 +114,37 @@ def test_two_real_trials_bracket_the_rolling_resistance(tmp_path):
     # a few degrees (measured: 35.72 deg at the higher mu_r against 35.79 at the lower one in one CI run)
     low, high = sorted(result.trials, key=lambda t: t.rolling_friction)
     assert high.angle > low.angle - 3.0
+
+
+def test_threshold_sets_the_rolling_resistance_by_the_moment_balance():
+    case = small_case(enabled=False)
+    centre = cal.threshold_rolling_resistance(case, forces.IZBASH_CENTRE)
+    embedded = cal.threshold_rolling_resistance(case, forces.IZBASH_EMBEDDED)
+    assert 0.0 < centre < embedded
+    dn50 = nominal_diameter(np.array([g.radius for g in case.mound.gradation for _ in range(g.count)]))
+    radius = 0.5 * dn50 / (np.pi / 6) ** (1 / 3)
+    speed = forces.pivot_threshold(radius, radius, case.mound.density, case.fluid.density, case.morison.drag,
+                                   case.morison.lift, centre)
+    assert speed == pytest.approx(forces.izbash_speed(forces.IZBASH_CENTRE, dn50, case.mound.density,
+                                                      case.fluid.density), rel=1e-5)
+
+
+def test_cli_refuses_a_threshold_out_of_range_before_any_pile(tmp_path):
+    source = _small_case_file(tmp_path)
+    for value, message in (("0", "(0, 2]"), ("0.5", "frictionless pivot")):
+        result = runner.invoke(app, ["calibrate", str(source), "--out", str(tmp_path / "new.toml"),
+                                     "--threshold", value])
+        assert result.exit_code == 2 and "--threshold" in result.output and message in result.output
+    assert not (tmp_path / "new.toml").exists()
+
+
+@pytest.mark.slow
+def test_a_threshold_calibration_fits_the_friction_alone(tmp_path):
+    case = small_case(enabled=False)
+    result = cal.calibrate(case, target_angle=30.0, friction=True, trials=2, workdir=tmp_path, stones=60,
+                           threshold=forces.IZBASH_CENTRE)
+    mu_r = cal.threshold_rolling_resistance(case, forces.IZBASH_CENTRE)
+    assert len(result.trials) == 2 and result.threshold == forces.IZBASH_CENTRE
+    assert all(t.rolling_friction == mu_r for t in result.trials)
+    assert len({t.friction_angle for t in result.trials}) == 2
+    assert all(cal.FRICTION_BOUNDS[0] <= t.friction_angle <= cal.FRICTION_BOUNDS[1] for t in result.trials)

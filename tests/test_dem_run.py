@@ -21,7 +21,7 @@ from orchestrator.dem_run import (
 )
 from orchestrator.environment import SolverError
 from orchestrator.verify import registry
-from orchestrator.verify.dem import DOMAIN, _state, _tables, current_force, incipient_speed, pivot_threshold
+from orchestrator.verify.dem import DOMAIN, _state, _tables, current_force, incipient_speed
 
 
 @pytest.mark.parametrize("name", ["contact", "sliding", "settling", "morison", "incipient-motion"])
@@ -38,13 +38,6 @@ def test_a_stone_on_larger_supports_needs_a_stronger_current(tmp_path):
     assert predicted_deep > 1.15 * predicted_shallow
     assert shallow == pytest.approx(predicted_shallow, rel=0.02)
     assert deep == pytest.approx(predicted_deep, rel=0.02)
-
-
-def test_pivot_threshold_without_rolling_resistance_or_lift_is_tan_theta():
-    # F_D = W' tan(theta), sin(theta) = 1/2 for equal spheres
-    u = pivot_threshold(0.02, 0.02, 2650.0, 1000.0, 0.5, 0.0, 0.0)
-    weight = 1650 * 9.81 * 4 / 3 * np.pi * 0.02**3
-    assert 0.5 * 1000 * np.pi * 0.02**2 * 0.5 * u**2 == pytest.approx(weight * np.tan(np.pi / 6))
 
 
 def test_superficial_export_drives_the_pore_velocity(tmp_path):

@@ -141,3 +141,26 @@ def test_outline_of_the_discs_kept_is_the_outline_of_all_of_them():
     x = np.concatenate([rng.uniform(-0.05, 1.3, 20000), centres[:, 0], centres[:, 0] + radius])
     assert np.array_equal(forces.surface_height(x, centres[keep], radius[keep]),
                           forces.surface_height(x, centres, radius))
+
+
+def test_pivot_threshold_without_rolling_resistance_or_lift_is_tan_theta():
+    # F_D = W' tan(theta), sin(theta) = 1/2 for equal spheres
+    u = forces.pivot_threshold(0.02, 0.02, 2650.0, 1000.0, 0.5, 0.0, 0.0)
+    weight = 1650 * 9.81 * 4 / 3 * np.pi * 0.02**3
+    assert 0.5 * 1000 * np.pi * 0.02**2 * 0.5 * u**2 == pytest.approx(weight * np.tan(np.pi / 6))
+
+
+def test_rolling_resistance_for_threshold_inverts_the_moment_balance():
+    speed = forces.izbash_speed(forces.IZBASH_CENTRE, 0.0258, 2650.0, 1000.0)
+    mu_r = forces.rolling_resistance_for_threshold(0.016, speed, 2650.0, 1000.0, 0.5, 0.1)
+    assert 0.0 < mu_r < 1.0
+    assert forces.pivot_threshold(0.016, 0.016, 2650.0, 1000.0, 0.5, 0.1, mu_r) == pytest.approx(speed, rel=1e-5)
+    # more resistance holds a stone against a faster current
+    faster = forces.izbash_speed(forces.IZBASH_EMBEDDED, 0.0258, 2650.0, 1000.0)
+    assert forces.rolling_resistance_for_threshold(0.016, faster, 2650.0, 1000.0, 0.5, 0.1) > mu_r
+
+
+def test_a_threshold_below_the_bare_pivot_is_refused():
+    bare = forces.pivot_threshold(0.016, 0.016, 2650.0, 1000.0, 0.5, 0.1, 0.0)
+    with pytest.raises(ValueError, match="frictionless pivot"):
+        forces.rolling_resistance_for_threshold(0.016, 0.9 * bare, 2650.0, 1000.0, 0.5, 0.1)

@@ -167,37 +167,6 @@ def morison(workdir: Path) -> Figure:
     return Figure.relative_error("morison", measured, exact, 1, details)
 
 
-IZBASH_EXPOSED, IZBASH_EMBEDDED = 0.86, 1.20
-"""Izbash's coefficients C of U_c = C sqrt(2 g Delta D) for an exposed and an embedded stone."""
-
-
-def pivot_threshold(radius: float, bed_radius: float, rho_p: float, rho: float, c_d: float, c_l: float,
-                    rolling_friction: float, g: float = GRAVITY) -> float:
-    """Current speed U_c at which a sphere of ``radius`` on two touching bed spheres rolls out (moment balance).
-
-    The stone rests on the two supports at the pivot angle theta from the vertical, sin theta = r_b / (R + r_b).
-    About the downstream contact, with drag F_D = 1/2 rho A C_D U^2 and lift F_L = (C_L / C_D) F_D at the
-    centre, the buoyant weight W' = (rho_p - rho) g V and the rolling resistance mu_r R_eff F_n
-    (R_eff = R r_b / (R + r_b), F_n the contact's normal force):
-
-        F_D / (W' - F_L) = (sin theta + mu' cos theta) / (cos theta - mu' sin theta) = G,   mu' = mu_r R_eff / R
-
-    so F_D = W' G / (1 + G C_L / C_D).
-    """
-    theta = math.asin(bed_radius / (radius + bed_radius))
-    mu = rolling_friction * (radius * bed_radius / (radius + bed_radius)) / radius
-    ratio = (math.sin(theta) + mu * math.cos(theta)) / (math.cos(theta) - mu * math.sin(theta))
-    weight = (rho_p - rho) * g * float(forces.volume(radius))
-    drag = weight * ratio / (1.0 + ratio * c_l / c_d)
-    return math.sqrt(2.0 * drag / (rho * float(forces.projected_area(radius)) * c_d))
-
-
-def izbash_band(diameter: float, rho_p: float, rho: float, g: float = GRAVITY) -> tuple[float, float]:
-    """(exposed, embedded) Izbash velocities C sqrt(2 g Delta D), Delta = rho_p / rho - 1."""
-    base = math.sqrt(2.0 * g * (rho_p / rho - 1.0) * diameter)
-    return IZBASH_EXPOSED * base, IZBASH_EMBEDDED * base
-
-
 def ramped_current(path: Path, start: float, rate: float, duration: float) -> Path:
     """A kinematics file of a uniform current along x rising linearly from ``start`` at ``rate`` (m/s^2)."""
     x, z = np.linspace(DOMAIN.xlo, DOMAIN.xhi, 11), np.linspace(DOMAIN.zlo, DOMAIN.zhi, 11)
@@ -223,7 +192,7 @@ def incipient_speed(folder: Path, radius: float = 0.02, bed_radius: float = 0.01
     thousandths of the speed (rate x that time).
     """
     contact, morison = Contact(), Morison()
-    predicted = pivot_threshold(radius, bed_radius, DENSITY, 1000.0, morison.drag, morison.lift,
+    predicted = forces.pivot_threshold(radius, bed_radius, DENSITY, 1000.0, morison.drag, morison.lift,
                                 contact.rolling_friction)
     start, end = 0.75 * predicted, 1.25 * predicted
     duration = (end - start) / rate
@@ -258,7 +227,7 @@ def incipient_motion(workdir: Path) -> Figure:
     measured, predicted = incipient_speed(_new_folder(workdir, "incipient"), radius, bed_radius)
     error = abs(measured / predicted - 1) * 100
     d_n = float((math.pi / 6) ** (1 / 3) * 2 * radius)
-    low, high = izbash_band(d_n, DENSITY, 1000.0)
+    low, high = forces.izbash_band(d_n, DENSITY, 1000.0)
     inside = low <= measured <= high
     details = (f"stone r = {radius} m on a row of fixed r = {bed_radius} m stones, C_D = {Morison().drag}, "
                f"C_L = {LIFT_COEFFICIENT}, rolling resistance {Contact().rolling_friction}, current rising 0.01 m/s^2:\n"
