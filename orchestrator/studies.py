@@ -396,6 +396,7 @@ def _default_workers(study: Study) -> int:
 @contextmanager
 def cluster_client(study: Study, workers: int, scheduler: str | None, slurm: bool, logs: Path) -> Iterator[Any]:
     """A dask Client on a LocalCluster, an existing scheduler or a SLURMCluster; refuses what cannot start."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -407,7 +408,6 @@ def cluster_client(study: Study, workers: int, scheduler: str | None, slurm: boo
             yield client
         return
     if slurm:
-        import dask
         from dask_jobqueue import SLURMCluster
 
         options = {k: v for k, v in study.slurm.model_dump().items() if v not in (None, [])}
@@ -417,11 +417,18 @@ def cluster_client(study: Study, workers: int, scheduler: str | None, slurm: boo
         cluster = SLURMCluster(cores=1, processes=1, job_cpu=study.workers.cores, python=sys.executable,
                                log_directory=str(logs), **options)
         cluster.scale(jobs=workers)
-    else:
+        with cluster, Client(cluster) as client:
+            yield client
+        return
+    # A worker only starts member processes (`vofdem run`), so a forked copy of this process serves as
+    # well as dask's default spawned interpreter, which re-imports Python and the libraries: measured
+    # (loaded machine), 1.5-1.9 s to start two spawned workers and 0.7-1.3 s to close them, against 0.3
+    # and 0.1 s forked -- on 15 s members that is the difference benchmarks/study_throughput.py sees.
+    with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=40)
-    with cluster, Client(cluster) as client:
-        yield client
+        with cluster, Client(cluster) as client:
+            yield client
 
 
 def check_executor(scheduler: str | None, slurm: bool) -> None:
