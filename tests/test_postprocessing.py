@@ -247,3 +247,21 @@ def test_stability_figure_is_the_geometric_mean_ratio_where_the_formula_damages(
     assert geometric_mean_ratio(ours, formula) == pytest.approx(1.0)     # x2 and /2: the first point left out
     with pytest.raises(ValueError, match="too low"):
         geometric_mean_ratio(ours, np.zeros(3))
+
+
+def test_damage_after_reads_the_frame_of_the_dem_record(tmp_path):
+    from orchestrator.verify.stability import damage_after
+
+    ref = _mound_state()
+    ref = _state(ref.id[np.argsort(ref.id)], ref.x[np.argsort(ref.id)], ref.radius[np.argsort(ref.id)],
+                 ref.flag[np.argsort(ref.id)] == FLAG_MOUND)
+    moved = ref.x.copy()
+    mound = ref.flag == FLAG_MOUND
+    moved[mound, 2] -= 0.05  # the whole mound sinks 5 cm from the second frame on
+    frames = np.stack([ref.x, ref.x, moved, moved])
+    np.savez(tmp_path / "states.npz", t=np.array([10.0, 12.0, 14.0, 16.0]), x=frames, id=ref.id)
+    final = _state(ref.id, moved, ref.radius, mound)
+    x_grid = TRAP.grid(0.002, 0.2)
+    assert damage_after(ref, final, tmp_path, 2.0, TRAP, x_grid) == 0.0
+    late = damage_after(ref, final, tmp_path, 4.0, TRAP, x_grid)
+    assert late > 0 and late == pytest.approx(pp.stage_metrics(ref, final, TRAP, x_grid, 0.38)["damage_level"])

@@ -4,8 +4,11 @@ stability  ``cases/stability`` (crest at h'c/h = 0.8) under ``HEIGHTS`` (N_s* fr
            start of damage to twice it), each for ``WAVES`` waves (the periodic record of one wave run
            repeated), with ``SEEDS`` random-coefficient mounds (stone order and contact properties). The
            damage S is the profile method's (eroded area / D_n50^2, orchestrator.postprocessing), scaled
-           to the curve's N = VDM_WAVES with S ~ sqrt(N). Figure: the geometric-mean ratio S_ours /
-           S_formula over the heights where the formula gives S >= 1; bound: within a factor of 2.
+           to the curve's N = VDM_WAVES with S ~ sqrt(N). The formula is read, as in a laboratory, with the
+           incident wave height measured at the structure (H_i of the gauges offshore of the toe, reflection
+           separated: orchestrator.postprocessing.wave_coefficients), not the height asked of the inlet:
+           the steepest waves lose height before they reach the mound. Figure: the geometric-mean ratio
+           S_ours / S_formula over the heights where the formula gives S >= 1; bound: within a factor of 2.
 
 Every product is one resumable step of a run folder in the work folder (``mounds/`` per seed, ``H<h>/`` per
 height: its porosity, wave run and one DEM run per seed), so an interrupted verification continues where
@@ -26,6 +29,7 @@ import numpy as np
 
 from orchestrator.config import Case, load_case, parse_case
 from orchestrator.dem_run import ParticleState
+from orchestrator.kinematics import Kinematics
 from orchestrator.postprocessing import (
     VDM_WAVES,
     damage_at_waves,
@@ -35,6 +39,7 @@ from orchestrator.postprocessing import (
     stability_numbers,
     stage_metrics,
     van_der_meer_submerged,
+    wave_coefficients,
 )
 from orchestrator.porosity import PorosityField
 from orchestrator.runfolder import RunFolder, RunLayout
@@ -90,6 +95,7 @@ def run_height(workdir: Path, mounds: RunFolder, base: Case, height: float) -> l
                                                                            folder, kappa=None))
     n = PorosityField.load(porosity / RunLayout.POROSITY).porosity
     waves = run.step("waves", lambda folder: _waves(first, n, folder))
+    incident = incident_height(first, waves / RunLayout.KINEMATICS)
     rows = []
     for seed in SEEDS:
         case = variant(base, height, seed)
@@ -101,12 +107,38 @@ def run_height(workdir: Path, mounds: RunFolder, base: Case, height: float) -> l
         trapezoid = case.mound.trapezoid
         x_grid = trapezoid.grid(spacing=min(case.mound.radii) / 4, margin=3 * max(case.mound.radii))
         metrics = stage_metrics(reference, final, trapezoid, x_grid, mean_porosity=float("nan"))
+        early = damage_after(reference, final, dem, WAVES // 4 * case.waves.period, trapezoid, x_grid)
         moved = np.linalg.norm(displacements(mound_stones(reference), mound_stones(final)), axis=1)
-        rows.append({"height": height, "seed": seed, "damage": metrics["damage_level"], "dn50": metrics["dn50"],
-                     "displaced_stones": int(np.count_nonzero(moved > metrics["dn50"])),
+        rows.append({"height": height, "incident_height": incident, "seed": seed, "damage": metrics["damage_level"],
+                     "dn50": metrics["dn50"],
+                     "damage_quarter": early, "displaced_stones": int(np.count_nonzero(moved > metrics["dn50"])),
                      "crest_ratio": crest_ratio(case, mounds.path(f"mound-{seed}")),
                      "record_drift": float(run.record("waves").get("record_drift", float("nan")))})
     return rows
+
+
+def damage_after(reference: ParticleState, final: ParticleState, dem: Path, seconds: float, trapezoid,
+                 x_grid: np.ndarray) -> float:
+    """S of the DEM run's output frame nearest ``seconds`` after its start (its states.npz)."""
+    with np.load(dem / "states.npz") as frames:
+        t, x, ids = frames["t"], frames["x"], frames["id"]
+    k = int(np.argmin(np.abs(t - t[0] - seconds)))
+    order = np.argsort(ids)
+    state = ParticleState(final.id, x[k][order], final.v, final.omega, final.radius, final.type, final.flag)
+    return float(stage_metrics(reference, state, trapezoid, x_grid, mean_porosity=float("nan"))["damage_level"])
+
+
+def incident_height(case: Case, kinematics: Path) -> float:
+    """H_i at the structure: the incident height of the gauges offshore of the toe over the full waves
+    (eq. M4 of orchestrator.postprocessing)."""
+    assert case.mound is not None
+    kin = Kinematics.load(kinematics)
+    found = wave_coefficients(kin.surface_times, kin.eta_x, kin.eta, case.waves.period, case.flume.depth,
+                              case.mound.trapezoid, since=case.full_waves_time,
+                              end=case.flume.length - case.flume.sponge_length)["incident_height"]
+    if found is None:
+        raise ValueError(f"{kinematics}: too few gauges offshore of the toe or too short a record for H_i")
+    return float(found)
 
 
 def _incipient(mounds: RunFolder, seed: int) -> Path:
@@ -136,7 +168,7 @@ def plot(path: Path, ratio: float, ns_star: np.ndarray, mean: np.ndarray, std: n
                 label=f"vofdem, {WAVES} waves scaled by sqrt(N), mean ± std of {len(SEEDS)} seeds")
     ax.axhline(2.0, color="0.5", ls=":", lw=1)
     ax.text(x[0], 2.2, "start of damage S = 2", color="0.4", fontsize=8)
-    ax.set_xlabel("spectral stability number N_s* = H / (Δ D_n50) · s_op^(-1/3)")
+    ax.set_xlabel("spectral stability number N_s* = H_i / (Δ D_n50) · s_op^(-1/3), H_i incident at the toe")
     ax.set_ylabel(f"damage level S at N = {VDM_WAVES}")
     ax.set_title(f"Submerged mound against Van der Meer (geometric-mean ratio {ratio:.3g})", fontsize=10)
     ax.set_ylim(0, max(float(np.max(s * BOUND)) * 0.6, float(np.max(mean + std)) * 1.1))
@@ -162,11 +194,13 @@ def stability(workdir: Path) -> Figure:
     for h in sorted(HEIGHTS):
         damage = np.array([r["damage"] for r in rows if r["height"] == h])
         scaled = damage_at_waves(damage, WAVES, VDM_WAVES)
-        ns_star = stability_numbers(h, base.waves.period, base.mound.density, base.fluid.density,
+        h_i = next(r["incident_height"] for r in rows if r["height"] == h)
+        ns_star = stability_numbers(h_i, base.waves.period, base.mound.density, base.fluid.density,
                                     dn50)["stability_number_spectral"]
-        table.append({"height": h, "ns_star": ns_star, "S_mean": float(scaled.mean()),
+        table.append({"height": h, "incident_height": h_i, "ns_star": ns_star, "S_mean": float(scaled.mean()),
                       "S_std": float(scaled.std(ddof=1)), "S_formula": float(van_der_meer_submerged(crest, ns_star)),
                       "S_raw_mean": float(damage.mean()), "seeds": len(damage),
+                      "S_quarter_mean": float(np.mean([r["damage_quarter"] for r in rows if r["height"] == h])),
                       "displaced_stones_mean": float(np.mean([r["displaced_stones"] for r in rows if r["height"] == h])),
                       "record_drift": next(r["record_drift"] for r in rows if r["height"] == h)})
     ns = np.array([t["ns_star"] for t in table])
@@ -181,9 +215,12 @@ def stability(workdir: Path) -> Figure:
                    (curve_x, van_der_meer_submerged(crest, curve_x)), crest)
     lines = [f"built h'c/h = {crest:.3f} (mean of the seeds' mounds; designed {(base.mound.bed_top + base.mound.height) / base.flume.depth:.3f}), D_n50 = {dn50:.4f} m, T = {base.waves.period} s, {WAVES} waves per point, "
              f"S scaled to N = {VDM_WAVES} (x {math.sqrt(VDM_WAVES / WAVES):.2f})",
-             "   H [m]   N_s*   S ours (mean ± std)   S formula   S raw"]
-    lines += [f"  {t['height']:6.3f} {t['ns_star']:6.2f}   {t['S_mean']:7.2f} ± {t['S_std']:5.2f}        "
-              f"{t['S_formula']:7.2f}   {t['S_raw_mean']:6.3f}" for t in table]
+             f"   H [m]  H_i [m]  N_s* (H_i)   S ours (mean ± std)   S formula   S raw   S raw at {WAVES // 4} waves"]
+    lines += [f"  {t['height']:6.3f}  {t['incident_height']:6.3f}  {t['ns_star']:9.2f}   {t['S_mean']:7.2f} ± "
+              f"{t['S_std']:5.2f}        {t['S_formula']:7.2f}   {t['S_raw_mean']:6.3f}   {t['S_quarter_mean']:6.3f}"
+              for t in table]
+    lines.append(f"(with S ~ sqrt(N) the raw S at {WAVES // 4} waves would be half that at {WAVES}: where it is not, "
+                 "the damage under the repeated record has levelled off)")
     lines.append(f"figure: {picture}; table: {workdir / 'stability.csv'}")
     passed = 1.0 / BOUND <= ratio <= BOUND
     return Figure("stability", ratio, "x", f"within a factor of {BOUND:g} of the formula", passed, "\n".join(lines))
