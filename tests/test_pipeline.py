@@ -35,7 +35,7 @@ def reduced_demo() -> dict:
     data["flume"].update(length=4.0, dx=0.05, sponge_length=1.0)
     data["mound"].update(toe=1.6, height=0.1, crest_width=0.2, bed_count=80, bed_layers=1,
                          gradation=[{"radius": 0.02, "count": 10}, {"radius": 0.015, "count": 10}])
-    data["monte_carlo"]["enabled"] = False
+    data["monte_carlo"].update(enabled=False, shared_mound=False)
     # the shortest wave run whose record holds a period of full waves over the mound: ramp + travel + T
     data["waves"]["ramp_time"] = 0.5
     data["stages"].update(duration=0.6, wave_duration=4.0, export_interval=0.04, output_interval=0.2)
