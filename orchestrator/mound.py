@@ -169,9 +169,14 @@ def stone_rows(mound: Mound, radii: np.ndarray) -> np.ndarray:
             out[k] = (x, 0.0, trapezoid.base + rise)
             edge, room = x + r, right - x
             k += 1
-        if k == radii.size:
+        count = k - first
+        if k == radii.size or count == 1:
             # The last row is the one the stones ran out in: centred, so that it tips neither side.
             out[first:k, 0] += 0.5 * room
+        else:
+            # The row's slack spread over its gaps: stones against both slopes, no void left along
+            # the onshore one (left-packed rows built 1:1.84 for 1:1.5 inside the formwork, kim2008).
+            out[first:k, 0] += room * np.arange(count) / (count - 1)
         row += 1
         if row > 100_000:
             raise ValueError("mound: the stones do not fit in rows over the trapezoid (crest too narrow?)")
