@@ -184,7 +184,8 @@ def run_trial(case: Case, rolling_friction: float, friction_angle: float, folder
     for k in range(piles):
         seeded = pile.model_copy(update={"monte_carlo": pile.monte_carlo.model_copy(
             update={"seed": pile.monte_carlo.seed + k})})
-        final, report = build_mound(seeded, folder / f"pile-{k + 1}")
+        # One placement: the pile is meant to slump from its 63 deg flanks (no design to come within).
+        final, report = build_mound(seeded, folder / f"pile-{k + 1}", attempts=1)
         measured.append(measure_pile(ParticleState.load(final), seeded))
         settled &= report.settled
     off, on, height, packing = np.mean(measured, axis=0)

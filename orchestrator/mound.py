@@ -9,10 +9,15 @@
    1:2 and crests short of stones).
 3. Gradation: the stones in random order (seed ``monte_carlo.seed``) in loose rows filling the design
    trapezoid from the bed up (continuing above the crest, crest-wide, if there are more stones than
-   room), then released at rest: free fall in still water under their buoyant weight with drag,
-   nearly frictionless (``PLACING_FRICTION``, no rolling resistance) so that they pack out to the
-   formwork (with the calibrated contacts of cases/kim2008, 55 deg friction, a rough drop left a
-   wedge void along the offshore slope: built 1:2.45 for 1:2).
+   room), each row's slack spread over its gaps so that its end stones touch both slopes (rows packed
+   from the offshore end left a void along the onshore slope, the stones too few to close it:
+   kim2008 placed 1:1.84 for 1:1.5, with the slack spread 1:1.52), then released at rest: free
+   fall in still water under their buoyant weight with drag, frictionless (``PLACING_FRICTION``, no
+   rolling resistance) so that they pack out to the formwork and level off (with the calibrated
+   contacts of cases/kim2008, 55 deg friction, a rough drop left a wedge void along the offshore
+   slope: built 1:2.45 for 1:2; of cases/stability's mounds in different stone orders placed at 0,
+   5 and 15 deg, 2 of 24, 4 of 24 and 3 of 10 missed +-10 % once released, their slopes scattering
+   by 4.5, 5.5 and 6 %).
 4. Settled until the mean kinetic energy per stone is below that of the mean stone at
    ``SETTLED_SPEED`` (or ``SETTLE_MAX_TIME``), with the largest stable DEM step of the case
    (steps 5e-5 .. 5e-4 s gave the same pile).
@@ -20,12 +25,16 @@
    and the rest settles again with the case's contacts (the slopes stand if the stones' angle of repose, set by the friction
    and rolling resistance, see ``vofdem calibrate``, exceeds the slope angles). Its ``final.npz`` +
    ``final.restart`` start the first wave stage.
+6. Placed again (:func:`build_mound`, up to BUILD_ATTEMPTS, the stones in a fresh order) when the
+   released mound misses its design, as a builder reshapes a slope out of tolerance.
 
-The built mound is measured as the report measures it (:func:`measure`: the profile a profiler with
-a foot of one D_n50 records). mound_report.json records the crest height and the slopes against the
-design, ``within_design`` (crest within +-CREST_TOLERANCE D_n50, slopes within +-SLOPE_TOLERANCE of
-their design cot) and the sampled contact properties against theirs
-(``properties.ContactClasses.report``).
+The built mound is measured as the report measures it (:func:`measure`: the outline a profiler with
+a foot of one D_n50 records, slopes fitted between 20 % and 80 % of its height). mound_report.json
+records the crest height and the slopes against the design, ``within_design`` (crest within
++-CREST_TOLERANCE D_n50, slopes within +-SLOPE_TOLERANCE of their design cot), the slopes as placed
+in the formwork (a slope placed within tolerance that misses once released is steeper than the
+contacts hold; ``design_misses`` says so), every attempt, and the sampled contact properties against
+theirs (``properties.ContactClasses.report``).
 """
 
 from __future__ import annotations
@@ -64,14 +73,19 @@ SETTLE_MIN_TIME = 0.3
 """s of settling before the kinetic energy is trusted (the stones start at rest)."""
 ROW_GAP = 0.05
 """Gap between neighbouring stones in the initial rows, as a fraction of the largest radius."""
-PLACING_FRICTION = 5.0
+PLACING_FRICTION = 0.0
 """deg: friction angle of the stones while they fall into the formwork (no rolling resistance then)."""
 SLOPE_BAND = (0.2, 0.8)
-"""Slopes are fitted to the profile between these fractions of the design height."""
+"""Slopes are fitted to the profile between these fractions of the built crest height (:func:`measure`)."""
 SLOPE_TOLERANCE = 0.10
 """Built slope (cot) within this fraction of the design's."""
 CREST_TOLERANCE = 1.0
 """Built crest height within this many D_n50 of the design's."""
+BUILD_ATTEMPTS = 3
+"""Placements :func:`build_mound` tries at most (each a fresh stone order) for a mound within its design."""
+ATTEMPT_KEYS = ("attempt", "crest_height", "offshore_slope", "onshore_slope", "placed_offshore_slope",
+                "placed_onshore_slope", "within_design")
+"""What mound_report.json's ``tried`` records of each attempt."""
 
 
 @dataclass(frozen=True)
@@ -99,19 +113,39 @@ class MoundReport:
     largest_radius: float
     kinetic_energy: float  # mean per stone at the end (J)
     settled: bool  # both settling runs ended below the kinetic-energy threshold (not at SETTLE_MAX_TIME)
+    placed_offshore_slope: float  # cot as placed in the formwork, before its release (nan: not placed here)
+    placed_onshore_slope: float
+    attempt: int  # which placement this is (build_mound)
+    attempts: int  # how many were tried
+
+    def design_miss(self) -> float:
+        """The largest of |crest error| / its tolerance and |slope error| / its tolerance (<= 1: within design)."""
+        ratios = (abs(self.crest_error) / (CREST_TOLERANCE * self.dn50),
+                  abs(self.offshore_slope_error) / SLOPE_TOLERANCE, abs(self.onshore_slope_error) / SLOPE_TOLERANCE)
+        return max(r if math.isfinite(r) else math.inf for r in ratios)
 
     def design_misses(self) -> list[str]:
-        """What misses the design, in words (empty when ``within_design``)."""
+        """What misses the design, in words (empty when ``within_design``), and for a slope, whether it
+        was placed so and slumped when released (a slope steeper than the contacts hold) or not."""
         misses = []
         if not abs(self.crest_error) <= CREST_TOLERANCE * self.dn50:
             misses.append(f"crest {self.crest_height:.4f} m vs design {self.target_height:.4f} m "
                           f"({self.crest_error / self.dn50:+.2f} D_n50, allowed +-{CREST_TOLERANCE:g})")
         for side in ("offshore", "onshore"):
-            error = getattr(self, f"{side}_slope_error")
-            if not abs(error) <= SLOPE_TOLERANCE:
-                misses.append(f"{side} slope 1:{getattr(self, f'{side}_slope'):.3g} vs design "
-                              f"1:{getattr(self, f'target_{side}_slope'):.3g} ({100 * error:+.0f} %, "
-                              f"allowed +-{100 * SLOPE_TOLERANCE:.0f} %)")
+            error, design = getattr(self, f"{side}_slope_error"), getattr(self, f"target_{side}_slope")
+            if abs(error) <= SLOPE_TOLERANCE:
+                continue
+            miss = (f"{side} slope 1:{getattr(self, f'{side}_slope'):.3g} vs design 1:{design:.3g} "
+                    f"({100 * error:+.0f} %, allowed +-{100 * SLOPE_TOLERANCE:.0f} %)")
+            placed = getattr(self, f"placed_{side}_slope")
+            if abs(placed / design - 1) <= SLOPE_TOLERANCE:
+                miss += (f": placed at 1:{placed:.3g} in the formwork, it slumped when released (steeper than "
+                         f"these contacts hold; `vofdem calibrate` fits them to an angle of repose)")
+            elif math.isfinite(placed):
+                miss += f": 1:{placed:.3g} already as placed in the formwork"
+            if self.attempts > 1:
+                miss += f" (the best of {self.attempts} placements)"
+            misses.append(miss)
         return misses
 
 
@@ -229,9 +263,19 @@ def slope_fit(x: np.ndarray, h: np.ndarray, band: tuple[float, float]) -> float:
 def measure(state: ParticleState, mound: Mound) -> tuple[float, float, float]:
     """(crest height above the bed top, offshore and onshore slope as cot) of the built mound.
 
-    On the metrics' profile (a profiler foot of one D_n50, :func:`orchestrator.postprocessing.state_profile`):
-    crest as :func:`~orchestrator.postprocessing.crest_height` (mean over the design crest), slopes
-    fitted between SLOPE_BAND of the design height on each side of the design crest.
+    What a profiler with a foot of one D_n50 records (:func:`orchestrator.postprocessing.state_profile`,
+    the metrics' profile): the outline of the stone tops, with the narrow dips between stones bridged.
+    Crest as :func:`~orchestrator.postprocessing.crest_height` (mean over the design crest). Each slope
+    is the least-squares line z(x) (:func:`slope_fit`) through the outline's points, a quarter of the
+    smallest radius apart, that lie between SLOPE_BAND (20 % and 80 %) of the measured crest height on
+    its side of the design crest: the toe, where the lowest stones cannot fill the acute corner, and
+    the crest edge, rounded by the stones there, are left out, and the band is the outline's own rise,
+    not the design's, so that a crest within tolerance but lower does not bring its edge into the fit.
+    The outline, not a line through a few stone tops (on a mound 4-7 stones high, 3-6 points per slope,
+    each off the mean line by up to a radius), and z on x with every point weighted alike: on outlines
+    of stones laid along a straight slope, with their centres scattered by 0.3 r about it, this fit
+    recovers the slope to within 1 % on average (3 % scatter); fits of x on z (the outline's first or
+    last crossing of each height) and orthogonal regression did no better.
     """
     trapezoid = mound.trapezoid
     radii = mound_stones(state).radius
@@ -240,24 +284,26 @@ def measure(state: ParticleState, mound: Mound) -> tuple[float, float, float]:
     x_grid = trapezoid.grid(spacing=float(radii.min()) / 4, margin=margin)
     z = state_profile(state, trapezoid, x_grid)
     h = z - trapezoid.base
-    band = (SLOPE_BAND[0] * trapezoid.height, SLOPE_BAND[1] * trapezoid.height)
+    crest = crest_height(x_grid, z, trapezoid)
+    band = (SLOPE_BAND[0] * crest, SLOPE_BAND[1] * crest)
     offshore, onshore = x_grid < trapezoid.crest_start, x_grid > trapezoid.crest_end
-    return (crest_height(x_grid, z, trapezoid), slope_fit(x_grid[offshore], h[offshore], band),
-            slope_fit(x_grid[onshore], h[onshore], band))
+    return crest, slope_fit(x_grid[offshore], h[offshore], band), slope_fit(x_grid[onshore], h[onshore], band)
 
 
-def stone_radii(case: Case) -> np.ndarray:
-    """The gradation's radii in the order the stones are placed (random, seed ``monte_carlo.seed``)."""
+def stone_radii(case: Case, attempt: int = 1) -> np.ndarray:
+    """The gradation's radii in the order the stones are placed (random, seed ``monte_carlo.seed``; a
+    fresh order for each further ``attempt`` of :func:`build_mound`)."""
     assert case.mound is not None
-    rng = np.random.default_rng(case.monte_carlo.seed)
+    rng = np.random.default_rng(case.monte_carlo.seed if attempt == 1 else [case.monte_carlo.seed, attempt])
     return rng.permutation(np.concatenate([np.full(g.count, g.radius) for g in case.mound.gradation]))
 
 
-def initial_state(case: Case) -> tuple[ParticleState, dict[str, np.ndarray]]:
-    """Bed, then formwork (both fixed, ids first), then the stones in rows, with their contact classes."""
+def initial_state(case: Case, attempt: int = 1) -> tuple[ParticleState, dict[str, np.ndarray]]:
+    """Bed, then formwork (both fixed, ids first), then the stones in rows (in the order of ``attempt``,
+    :func:`stone_radii`), with their contact classes."""
     mound = case.mound
     assert mound is not None
-    radii = stone_radii(case)
+    radii = stone_radii(case, attempt)
     bed = regular_bed(mound, case.flume.length)
     stones = stone_rows(mound, radii)
     r_min, r_max = float(radii.min()), float(radii.max())
@@ -309,32 +355,64 @@ def settle(case: Case, state: ParticleState, classes: dict[str, np.ndarray], fol
     return run_job(job, folder, ranks=case.resources.liggghts_ranks, label=label, show_progress=show_progress)
 
 
-def build_mound(case: Case, run_dir: Path) -> tuple[Path, MoundReport]:
+def build_mound(case: Case, run_dir: Path, attempts: int = BUILD_ATTEMPTS) -> tuple[Path, MoundReport]:
     """Build the incipient mound of ``case`` in ``run_dir``.
 
-    Returns the path of the mound's ``final.npz`` (its ``final.restart`` beside it: the start of
-    :func:`orchestrator.dem_run.run_dem_stage`) and the report (also written to mound_report.json).
+    A mound a few stones high stands or loses its shape by single stones: one that rolls to the toe, or
+    a few surface stones that slide together, move a slope fit by 10-20 % (cases/stability, 24 stone
+    orders: one build in eight missed +-10 %, every other came within it). So, as a builder reshapes a
+    slope that is out of tolerance, a released mound that misses its design is placed again with the
+    stones in a fresh order (``run_dir/attempt-K``, up to ``attempts``, the first in ``run_dir``
+    itself); the first within design is kept, else the one that misses least. mound_report.json
+    records every attempt. A slope the case's contacts cannot hold misses in every attempt, and its
+    ``design_misses`` say that it stood in the formwork and slumped when released.
+
+    Returns the path of the kept mound's ``final.npz`` (its ``final.restart`` beside it: the start of
+    :func:`orchestrator.dem_run.run_dem_stage`) and its report (also written to mound_report.json).
     """
-    mound = case.mound
-    if mound is None:
+    if case.mound is None:
         raise ValueError("case has no [mound] section: nothing to build")
+    if attempts < 1:
+        raise ValueError(f"attempts = {attempts}: at least one placement is needed")
     wall0 = time.perf_counter()
-    state, classes = initial_state(case)
-    # Placed nearly frictionless, so that the stones fill the formwork out to the slopes; a rough
+    tried: list[tuple[Path, MoundReport, int]] = []
+    for attempt in range(1, attempts + 1):
+        tried.append(_place(case, run_dir if attempt == 1 else run_dir / f"attempt-{attempt}", attempt))
+        if tried[-1][1].within_design:
+            break
+    final, report, sampled = min(tried, key=lambda built: built[1].design_miss())
+    report = replace(report, attempts=len(tried), settle_seconds=time.perf_counter() - wall0)
+    _write_report(case, report, run_dir, sampled, tried=[{"folder": str(path.parent.parent.relative_to(run_dir)),
+                                                          **{k: getattr(r, k) for k in ATTEMPT_KEYS}}
+                                                         for path, r, _ in tried])
+    return final, report
+
+
+def _place(case: Case, folder: Path, attempt: int) -> tuple[Path, MoundReport, int]:
+    """One placement (steps 1-5 of the module docstring) in ``folder``: the mound's ``final.npz``, its
+    report and how many particles its contact classes were drawn for."""
+    mound = case.mound
+    assert mound is not None
+    wall0 = time.perf_counter()
+    state, classes = initial_state(case, attempt)
+    # Placed frictionless, so that the stones fill the formwork out to the slopes; a rough
     # drop leaves a wedge along each slope where the compacting rows pull away from it.
     placing = case.model_copy(update={"contact": case.contact.model_copy(update={"rolling_friction": 0.0})})
     smooth = {**classes, "class_friction_angle": np.full_like(classes["class_friction_angle"], PLACING_FRICTION)}
-    drop = settle(placing, state, smooth, run_dir / "drop", "mound: free fall into the formwork")
+    which = "" if attempt == 1 else f" (attempt {attempt})"
+    drop = settle(placing, state, smooth, folder / "drop", f"mound: free fall into the formwork{which}")
     dropped = ParticleState.load(drop.final_state)
     shaped = trim(dropped, mound, fixed_kept=mound.bed_count)
-    final = settle(case, shaped, classes, run_dir / "shaped", "mound: settling without the formwork")
-    stones = int(np.count_nonzero(state.flag == FLAG_MOUND))
+    # The outline as placed, before the formwork goes (the bed and the stones are what is measured).
+    _, placed_off, placed_on = measure(shaped, mound)
+    final = settle(case, shaped, classes, folder / "shaped", f"mound: settling without the formwork{which}")
     formwork_count = state.fixed_count - mound.bed_count
-    report = _report(case, final, run_dir, stones_placed=stones,
+    report = _report(case, final, stones_placed=int(np.count_nonzero(state.flag == FLAG_MOUND)),
                      stones_trimmed=(dropped.count - formwork_count) - shaped.count,
                      formwork_particles=formwork_count, lost=(state.count - dropped.count),
-                     settle_seconds=time.perf_counter() - wall0, settled=drop.settled, sampled=state.count)
-    return run_dir / "shaped" / "final.npz", report
+                     settle_seconds=time.perf_counter() - wall0, settled=drop.settled,
+                     placed_offshore_slope=placed_off, placed_onshore_slope=placed_on, attempt=attempt)
+    return folder / "shaped" / "final.npz", report, state.count
 
 
 def share_mound(case: Case, source: Path, run_dir: Path) -> tuple[Path, MoundReport]:
@@ -354,16 +432,16 @@ def share_mound(case: Case, source: Path, run_dir: Path) -> tuple[Path, MoundRep
                     type=(drawn.klass + 1).astype(np.int32), t=0.0)
     final = settle(case, state, classes, run_dir / "shaped", "mound: the shared mound under its own contacts")
     stones = int(np.count_nonzero(state.flag == FLAG_MOUND))
-    report = _report(case, final, run_dir, stones_placed=stones, stones_trimmed=0, formwork_particles=0, lost=0,
-                     settle_seconds=time.perf_counter() - wall0, settled=True, sampled=built.count)
+    report = _report(case, final, stones_placed=stones, stones_trimmed=0, formwork_particles=0, lost=0,
+                     settle_seconds=time.perf_counter() - wall0, settled=True, placed_offshore_slope=math.nan,
+                     placed_onshore_slope=math.nan, attempt=1)
+    _write_report(case, report, run_dir, built.count)
     return run_dir / "shaped" / "final.npz", report
 
 
-def _report(case: Case, final: DemResult, run_dir: Path, *, lost: int, settled: bool, sampled: int,
-            **counts: float) -> MoundReport:
-    """The built mound (the last settling run ``final``) against its design, written to mound_report.json;
-    ``lost`` before that run, ``settled`` the runs before it; ``sampled``: how many particles the contact
-    classes were drawn for."""
+def _report(case: Case, final: DemResult, *, lost: int, settled: bool, **counts: float) -> MoundReport:
+    """The built mound (the last settling run ``final``) against its design; ``lost`` before that run,
+    ``settled`` the runs before it."""
     mound = case.mound
     assert mound is not None
     built = ParticleState.load(final.final_state)
@@ -377,10 +455,15 @@ def _report(case: Case, final: DemResult, run_dir: Path, *, lost: int, settled: 
                          dn50=nominal_diameter(mound_stones(built).radius), within_design=False,
                          bed_particles=mound.bed_count, lost=lost + (start.count - built.count),
                          dt=case.dem_timestep_limit, largest_radius=max(g.radius for g in mound.gradation),
-                         kinetic_energy=final.kinetic_energy, settled=settled and final.settled, **counts)
-    report = replace(report, within_design=not report.design_misses())
+                         kinetic_energy=final.kinetic_energy, settled=settled and final.settled, attempts=1, **counts)
+    return replace(report, within_design=not report.design_misses())
+
+
+def _write_report(case: Case, report: MoundReport, run_dir: Path, sampled: int, tried: list[dict] | None = None) -> None:
+    """mound_report.json: ``report``, its misses in words, the contact classes drawn for ``sampled``
+    particles against their targets and, for a built mound, every attempt (``tried``)."""
     # The same seed and count give the same classes as the mound's: their report, sampled vs target.
     drawn = contact_classes(case.contact, case.monte_carlo, sampled).report(case.contact, case.monte_carlo)
-    document = {**asdict(report), "design_misses": report.design_misses(), "contact_properties": drawn}
+    document = {**asdict(report), "design_misses": report.design_misses(), "contact_properties": drawn,
+                **({"tried": tried} if tried is not None else {})}
     (run_dir / "mound_report.json").write_text(json.dumps(strict(document), indent=2, allow_nan=False))
-    return report
