@@ -270,7 +270,8 @@ def measure(state: ParticleState, mound: Mound) -> tuple[float, float, float]:
     smallest radius apart, that lie between SLOPE_BAND (20 % and 80 %) of the measured crest height on
     its side of the design crest: the toe, where the lowest stones cannot fill the acute corner, and
     the crest edge, rounded by the stones there, are left out, and the band is the outline's own rise,
-    not the design's, so that a crest within tolerance but lower does not bring its edge into the fit.
+    not the design's, so that a crest within tolerance but lower does not bring its edge into the fit
+    (with the design's, the outlines of exactly laid 0.22 m mounds of 3 cm stones came out 2 % flat).
     The outline, not a line through a few stone tops (on a mound 4-7 stones high, 3-6 points per slope,
     each off the mean line by up to a radius), and z on x with every point weighted alike: on outlines
     of stones laid along a straight slope, with their centres scattered by 0.3 r about it, this fit

@@ -6,10 +6,16 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.config import parse_case
+from dataclasses import replace
+from pathlib import Path
+
+from orchestrator.config import Mound, load_case, parse_case
 from orchestrator.dem_run import FLAG_FIXED, FLAG_MOUND, ParticleState, run_dem_stage
 from orchestrator.kinematics import Kinematics
-from orchestrator.mound import build_mound, formwork, initial_state, measure, regular_bed, slope_fit, trim
+from orchestrator.mound import (SLOPE_TOLERANCE, MoundReport, build_mound, formwork, initial_state, measure,
+                                regular_bed, slope_fit, stone_rows, trim)
+
+CASES = Path(__file__).resolve().parent.parent / "cases"
 
 
 def small_case(**monte_carlo):
@@ -81,6 +87,83 @@ def test_slope_fit_of_a_straight_flank():
     assert math.isnan(slope_fit(x, 0.5 * x, (0.6, 0.7)))
 
 
+def _outline_stones(mound: Mound, rng: np.random.Generator, jitter: float) -> ParticleState:
+    """Stones of the mound's radius laid along its design slopes and crest, their centres one radius
+    inside the surface, scattered by ``jitter`` radii across it: the outline of a mound built exactly."""
+    t, r = mound.trapezoid, mound.gradation[0].radius
+    corners = [(t.toe, t.base), (t.crest_start, t.base + t.height), (t.crest_end, t.base + t.height),
+               (t.heel, t.base)]
+    centres = []
+    for (x0, z0), (x1, z1) in zip(corners, corners[1:]):
+        length = math.hypot(x1 - x0, z1 - z0)
+        inward = np.array([z1 - z0, x0 - x1]) / length  # the surface's normal into the mound (x onshore, z up)
+        s = np.arange(rng.uniform(0, 2 * r), length, 2.05 * r)
+        along = np.column_stack([x0 + s / length * (x1 - x0), z0 + s / length * (z1 - z0)])
+        centres.append(along + (r + jitter * r * rng.standard_normal(s.size))[:, None] * inward)
+    xz = np.vstack(centres)
+    n = xz.shape[0]
+    return ParticleState(np.arange(1, n + 1), np.column_stack([xz[:, 0], np.zeros(n), xz[:, 1]]), np.zeros((n, 3)),
+                         np.zeros((n, 3)), np.full(n, r), np.ones(n, np.int32), np.full(n, FLAG_MOUND))
+
+
+@pytest.mark.parametrize("height, offshore, onshore, radius", [(0.22, 2.0, 2.0, 0.015), (0.35, 2.0, 1.5, 0.0175)])
+def test_measure_recovers_the_slopes_of_an_outline_laid_in_stones(height, offshore, onshore, radius):
+    """The outline fit (z on x between 20 and 80 % of the crest) is unbiased to within 1.5 % on
+    mounds of the shipped cases' size (7-10 stones high), their surface stones scattered by 0.3 r."""
+    mound = Mound.model_validate({"toe": 1.0, "height": height, "crest_width": 0.2, "offshore_slope": offshore,
+                                  "onshore_slope": onshore, "gradation": [{"radius": radius, "count": 10}],
+                                  "bed_radius": 0.01, "bed_count": 100, "porosity": 0.38})
+    rng = np.random.default_rng(7)
+    measured = np.array([measure(_outline_stones(mound, rng, jitter=0.3), mound) for _ in range(20)])
+    crest, off, on = measured.T
+    assert np.mean(off) / offshore - 1 == pytest.approx(0.0, abs=0.015)
+    assert np.mean(on) / onshore - 1 == pytest.approx(0.0, abs=0.015)
+    assert np.std(off) / offshore < 0.05 and np.std(on) / onshore < 0.05
+    assert np.all(np.abs(crest - height) < radius)  # the stone tops: centres r below, tops on the design crest
+
+
+def _report(**update) -> MoundReport:
+    design = dict(crest_height=0.22, target_height=0.22, crest_error=0.0, offshore_slope=2.0, onshore_slope=2.0,
+                  target_offshore_slope=2.0, target_onshore_slope=2.0, offshore_slope_error=0.0,
+                  onshore_slope_error=0.0, dn50=0.026, within_design=True, stones_placed=180, stones_trimmed=20,
+                  bed_particles=80, formwork_particles=100, lost=0, settle_seconds=3.0, dt=1e-4,
+                  largest_radius=0.016, kinetic_energy=1e-7, settled=True, placed_offshore_slope=2.0,
+                  placed_onshore_slope=2.0, attempt=1, attempts=1)
+    return replace(MoundReport(**design), **update)
+
+
+def test_design_misses_say_whether_a_slope_slumped_on_release_or_was_placed_off():
+    assert _report().design_misses() == [] and _report().design_miss() == 0.0
+    slumped = _report(onshore_slope=2.5, onshore_slope_error=0.25, placed_onshore_slope=2.04, attempts=3)
+    (miss,) = slumped.design_misses()
+    assert miss.startswith("onshore slope 1:2.5 vs design 1:2 (+25 %") and "slumped when released" in miss
+    assert "best of 3 placements" in miss and slumped.design_miss() == pytest.approx(0.25 / SLOPE_TOLERANCE)
+    placed_off = _report(offshore_slope=2.4, offshore_slope_error=0.2, placed_offshore_slope=2.3)
+    (miss,) = placed_off.design_misses()
+    assert "1:2.3 already as placed in the formwork" in miss and "slumped" not in miss
+    low = _report(crest_height=0.18, crest_error=-0.04)
+    assert low.design_misses()[0].startswith("crest 0.1800 m") and low.design_miss() > 1
+
+
+def test_rows_touch_both_slopes():
+    """Each full row below the crest spans the trapezoid: its end stones are within one gap of both slopes
+    (rows packed from the offshore end left their slack, up to a stone, along the onshore slope)."""
+    case = small_case()
+    mound = case.mound
+    t = mound.trapezoid
+    radii = np.full(60, 0.02)
+    rows = stone_rows(mound, radii)
+    gap = 0.05 * 0.02
+    for z in np.unique(rows[:-1, 2])[:-1]:  # every row but the last, partial one
+        x = np.sort(rows[rows[:, 2] == z, 0])
+        h = z - t.base
+        if h + 0.02 + gap / 2 > t.height:
+            continue
+        clear_off, clear_on = math.hypot(1, t.offshore_slope), math.hypot(1, t.onshore_slope)
+        assert x[0] == pytest.approx(t.toe + t.offshore_slope * h + (0.02 + gap / 2) * clear_off)
+        assert x[-1] == pytest.approx(t.heel - t.onshore_slope * h - (0.02 + gap / 2) * clear_on)
+
+
 def test_trim_removes_stones_above_the_target_surface():
     case = small_case()
     state, _ = initial_state(case)
@@ -126,6 +209,52 @@ def test_mound_stands_loses_nothing_and_a_wave_stage_continues_bit_for_bit(built
     assert np.abs(a.x - built.x).max() > 1e-6  # the waves did move the stones
     assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v) and np.array_equal(a.omega, b.omega)
     assert a.count == built.count
+
+
+def _serial(case):
+    return case.model_copy(update={"resources": case.resources.model_copy(update={"liggghts_ranks": 1})})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case_file", ["stability/case.toml", "kim2008/calibrated.toml"])
+def test_a_shipped_mound_builds_to_its_design(case_file, tmp_path):
+    """The shipped mounds with their calibrated contacts (7 and 10 stones high): placed in the formwork
+    within 5 % of the design slopes, released within +-10 % and the crest within +-D_n50."""
+    case = _serial(load_case(CASES / case_file))
+    final, report = build_mound(case, tmp_path / "mound")
+    assert report.within_design and report.lost == 0 and report.settled, report.design_misses()
+    assert abs(report.offshore_slope_error) <= SLOPE_TOLERANCE and abs(report.onshore_slope_error) <= SLOPE_TOLERANCE
+    assert abs(report.crest_error) <= report.dn50
+    assert report.placed_offshore_slope / case.mound.offshore_slope - 1 == pytest.approx(0.0, abs=0.05)
+    assert report.placed_onshore_slope / case.mound.onshore_slope - 1 == pytest.approx(0.0, abs=0.05)
+    written = json.loads((tmp_path / "mound" / "mound_report.json").read_text())
+    assert len(written["tried"]) == report.attempts and written["tried"][-1]["within_design"]
+    kept = written["tried"][report.attempt - 1]
+    assert final == tmp_path / "mound" / kept["folder"] / "shaped" / "final.npz"
+    assert measure(ParticleState.load(final), case.mound)[1:] == pytest.approx((report.offshore_slope,
+                                                                                report.onshore_slope))
+
+
+@pytest.mark.slow
+def test_a_slope_steeper_than_its_contacts_hold_is_placed_again_and_reported_so(tmp_path):
+    """1:1.5 slopes of round stones with 30 deg friction and rolling resistance 0.1 (piles of them stand
+    at ~25-30 deg, a 1:1.5 slope is 33.7 deg): placed to the design in the formwork, they slump when
+    released, in every one of the attempts, and the report says so."""
+    stability = load_case(CASES / "stability")
+    case = _serial(stability).model_copy(update={
+        "contact": stability.contact.model_copy(update={"friction_angle": 30.0, "rolling_friction": 0.1}),
+        "mound": stability.mound.model_copy(update={"offshore_slope": 1.5, "onshore_slope": 1.5})})
+    final, report = build_mound(case, tmp_path / "mound")
+    written = json.loads((tmp_path / "mound" / "mound_report.json").read_text())
+    assert not report.within_design and report.attempts == 3
+    assert [t["folder"] for t in written["tried"]] == [".", "attempt-2", "attempt-3"]
+    assert not any(t["within_design"] for t in written["tried"])
+    assert all((tmp_path / "mound" / t["folder"] / "shaped" / "final.npz").is_file() for t in written["tried"])
+    slumped = [m for m in report.design_misses() if "slumped when released" in m and "best of 3" in m]
+    assert slumped and written["design_misses"] == report.design_misses()
+    # the kept attempt is the one that misses least (each misses by its slopes: crests are within D_n50)
+    worst = [max(abs(t["offshore_slope"] / 1.5 - 1), abs(t["onshore_slope"] / 1.5 - 1)) for t in written["tried"]]
+    assert report.attempt == 1 + int(np.argmin(worst)) and report.design_miss() == pytest.approx(min(worst) / 0.1)
 
 
 def _oscillating_current(path, amplitude, period=2.0):
