@@ -83,8 +83,8 @@ CREST_TOLERANCE = 1.0
 """Built crest height within this many D_n50 of the design's."""
 BUILD_ATTEMPTS = 3
 """Placements :func:`build_mound` tries at most (each a fresh stone order) for a mound within its design."""
-ATTEMPT_KEYS = ("attempt", "crest_height", "offshore_slope", "onshore_slope", "placed_offshore_slope",
-                "placed_onshore_slope", "within_design")
+ATTEMPT_KEYS = ("attempt", "crest_height", "offshore_slope", "onshore_slope", "placed_crest_height",
+                "placed_offshore_slope", "placed_onshore_slope", "within_design")
 """What mound_report.json's ``tried`` records of each attempt."""
 
 
@@ -113,10 +113,16 @@ class MoundReport:
     largest_radius: float
     kinetic_energy: float  # mean per stone at the end (J)
     settled: bool  # both settling runs ended below the kinetic-energy threshold (not at SETTLE_MAX_TIME)
-    placed_offshore_slope: float  # cot as placed in the formwork, before its release (nan: not placed here)
+    placed_crest_height: float  # as placed in the formwork, before its release (nan: not placed here)
+    placed_offshore_slope: float  # cot
     placed_onshore_slope: float
     attempt: int  # which placement this is (build_mound)
     attempts: int  # how many were tried
+
+    @property
+    def fills_design(self) -> bool:
+        """The stones filled the design up to its crest (within tolerance) as placed, or were not placed here."""
+        return not abs(self.placed_crest_height - self.target_height) > CREST_TOLERANCE * self.dn50
 
     def design_miss(self) -> float:
         """The largest of |crest error| / its tolerance and |slope error| / its tolerance (<= 1: within design)."""
@@ -130,7 +136,9 @@ class MoundReport:
         misses = []
         if not abs(self.crest_error) <= CREST_TOLERANCE * self.dn50:
             misses.append(f"crest {self.crest_height:.4f} m vs design {self.target_height:.4f} m "
-                          f"({self.crest_error / self.dn50:+.2f} D_n50, allowed +-{CREST_TOLERANCE:g})")
+                          f"({self.crest_error / self.dn50:+.2f} D_n50, allowed +-{CREST_TOLERANCE:g})"
+                          + ("" if self.fills_design else f": {self.placed_crest_height:.4f} m already as placed "
+                             "in the formwork, the stones are too few to fill the design"))
         for side in ("offshore", "onshore"):
             error, design = getattr(self, f"{side}_slope_error"), getattr(self, f"target_{side}_slope")
             if abs(error) <= SLOPE_TOLERANCE:
@@ -364,7 +372,8 @@ def build_mound(case: Case, run_dir: Path, attempts: int = BUILD_ATTEMPTS) -> tu
     orders: one build in eight missed +-10 %, every other came within it). So, as a builder reshapes a
     slope that is out of tolerance, a released mound that misses its design is placed again with the
     stones in a fresh order (``run_dir/attempt-K``, up to ``attempts``, the first in ``run_dir``
-    itself); the first within design is kept, else the one that misses least. mound_report.json
+    itself), unless its stones were too few to fill the design up to the crest as placed (no order
+    of them does); the first within design is kept, else the one that misses least. mound_report.json
     records every attempt. A slope the case's contacts cannot hold misses in every attempt, and its
     ``design_misses`` say that it stood in the formwork and slumped when released.
 
@@ -379,7 +388,8 @@ def build_mound(case: Case, run_dir: Path, attempts: int = BUILD_ATTEMPTS) -> tu
     tried: list[tuple[Path, MoundReport, int]] = []
     for attempt in range(1, attempts + 1):
         tried.append(_place(case, run_dir if attempt == 1 else run_dir / f"attempt-{attempt}", attempt))
-        if tried[-1][1].within_design:
+        # Stones too few to fill the design: no other order of them does.
+        if tried[-1][1].within_design or not tried[-1][1].fills_design:
             break
     final, report, sampled = min(tried, key=lambda built: built[1].design_miss())
     report = replace(report, attempts=len(tried), settle_seconds=time.perf_counter() - wall0)
@@ -405,13 +415,13 @@ def _place(case: Case, folder: Path, attempt: int) -> tuple[Path, MoundReport, i
     dropped = ParticleState.load(drop.final_state)
     shaped = trim(dropped, mound, fixed_kept=mound.bed_count)
     # The outline as placed, before the formwork goes (the bed and the stones are what is measured).
-    _, placed_off, placed_on = measure(shaped, mound)
+    placed_crest, placed_off, placed_on = measure(shaped, mound)
     final = settle(case, shaped, classes, folder / "shaped", f"mound: settling without the formwork{which}")
     formwork_count = state.fixed_count - mound.bed_count
     report = _report(case, final, stones_placed=int(np.count_nonzero(state.flag == FLAG_MOUND)),
                      stones_trimmed=(dropped.count - formwork_count) - shaped.count,
                      formwork_particles=formwork_count, lost=(state.count - dropped.count),
-                     settle_seconds=time.perf_counter() - wall0, settled=drop.settled,
+                     settle_seconds=time.perf_counter() - wall0, settled=drop.settled, placed_crest_height=placed_crest,
                      placed_offshore_slope=placed_off, placed_onshore_slope=placed_on, attempt=attempt)
     return folder / "shaped" / "final.npz", report, state.count
 
@@ -434,8 +444,8 @@ def share_mound(case: Case, source: Path, run_dir: Path) -> tuple[Path, MoundRep
     final = settle(case, state, classes, run_dir / "shaped", "mound: the shared mound under its own contacts")
     stones = int(np.count_nonzero(state.flag == FLAG_MOUND))
     report = _report(case, final, stones_placed=stones, stones_trimmed=0, formwork_particles=0, lost=0,
-                     settle_seconds=time.perf_counter() - wall0, settled=True, placed_offshore_slope=math.nan,
-                     placed_onshore_slope=math.nan, attempt=1)
+                     settle_seconds=time.perf_counter() - wall0, settled=True, placed_crest_height=math.nan,
+                     placed_offshore_slope=math.nan, placed_onshore_slope=math.nan, attempt=1)
     _write_report(case, report, run_dir, built.count)
     return run_dir / "shaped" / "final.npz", report
 

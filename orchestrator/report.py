@@ -164,7 +164,8 @@ INCREMENTS = ("damage_level", *(f"damage_level_{r}" for r in REGIONS), "displace
 """Metrics also given per stage (``NAME_increment``: this stage's final state against the previous stage's)."""
 DESIGN_KEYS = ("crest_height", "target_height", "crest_error", "offshore_slope", "target_offshore_slope",
                "offshore_slope_error", "onshore_slope", "target_onshore_slope", "onshore_slope_error", "dn50",
-               "within_design", "placed_offshore_slope", "placed_onshore_slope", "attempts")
+               "within_design", "placed_crest_height", "placed_offshore_slope", "placed_onshore_slope",
+               "attempts")
 
 
 @dataclass(frozen=True)

@@ -127,7 +127,8 @@ def _report(**update) -> MoundReport:
                   target_offshore_slope=2.0, target_onshore_slope=2.0, offshore_slope_error=0.0,
                   onshore_slope_error=0.0, dn50=0.026, within_design=True, stones_placed=180, stones_trimmed=20,
                   bed_particles=80, formwork_particles=100, lost=0, settle_seconds=3.0, dt=1e-4,
-                  largest_radius=0.016, kinetic_energy=1e-7, settled=True, placed_offshore_slope=2.0,
+                  largest_radius=0.016, kinetic_energy=1e-7, settled=True, placed_crest_height=0.22,
+                  placed_offshore_slope=2.0,
                   placed_onshore_slope=2.0, attempt=1, attempts=1)
     return replace(MoundReport(**design), **update)
 
@@ -142,7 +143,9 @@ def test_design_misses_say_whether_a_slope_slumped_on_release_or_was_placed_off(
     (miss,) = placed_off.design_misses()
     assert "1:2.3 already as placed in the formwork" in miss and "slumped" not in miss
     low = _report(crest_height=0.18, crest_error=-0.04)
-    assert low.design_misses()[0].startswith("crest 0.1800 m") and low.design_miss() > 1
+    assert low.design_misses()[0].startswith("crest 0.1800 m") and low.design_miss() > 1 and low.fills_design
+    too_few = _report(crest_height=0.18, crest_error=-0.04, placed_crest_height=0.181)
+    assert "too few to fill the design" in too_few.design_misses()[0] and not too_few.fills_design
 
 
 def test_rows_touch_both_slopes():
