@@ -147,8 +147,7 @@ class MoundReport:
                     f"({100 * error:+.0f} %, allowed +-{100 * SLOPE_TOLERANCE:.0f} %)")
             placed = getattr(self, f"placed_{side}_slope")
             if abs(placed / design - 1) <= SLOPE_TOLERANCE:
-                miss += (f": placed at 1:{placed:.3g} in the formwork, it slumped when released (steeper than "
-                         f"these contacts hold; `vofdem calibrate` fits them to an angle of repose)")
+                miss += f": placed at 1:{placed:.3g} in the formwork, it slumped when released (steeper than these contacts hold)"
             elif math.isfinite(placed):
                 miss += f": 1:{placed:.3g} already as placed in the formwork"
             if self.attempts > 1:
