@@ -147,7 +147,8 @@ class MoundReport:
                     f"({100 * error:+.0f} %, allowed +-{100 * SLOPE_TOLERANCE:.0f} %)")
             placed = getattr(self, f"placed_{side}_slope")
             if abs(placed / design - 1) <= SLOPE_TOLERANCE:
-                miss += f": placed at 1:{placed:.3g} in the formwork, it slumped when released (steeper than these contacts hold)"
+                miss += (f": placed at 1:{placed:.3g} in the formwork, it slumped when released "
+                         "(steeper than these contacts hold)")
             elif math.isfinite(placed):
                 miss += f": 1:{placed:.3g} already as placed in the formwork"
             if self.attempts > 1:
@@ -469,7 +470,8 @@ def _report(case: Case, final: DemResult, *, lost: int, settled: bool, **counts:
     return replace(report, within_design=not report.design_misses())
 
 
-def _write_report(case: Case, report: MoundReport, run_dir: Path, sampled: int, tried: list[dict] | None = None) -> None:
+def _write_report(case: Case, report: MoundReport, run_dir: Path, sampled: int,
+                  tried: list[dict] | None = None) -> None:
     """mound_report.json: ``report``, its misses in words, the contact classes drawn for ``sampled``
     particles against their targets and, for a built mound, every attempt (``tried``)."""
     # The same seed and count give the same classes as the mound's: their report, sampled vs target.
