@@ -368,8 +368,8 @@ def build_mound(case: Case, run_dir: Path, attempts: int = BUILD_ATTEMPTS) -> tu
     """Build the incipient mound of ``case`` in ``run_dir``.
 
     A mound a few stones high stands or loses its shape by single stones: one that rolls to the toe, or
-    a few surface stones that slide together, move a slope fit by 10-20 % (cases/stability, 24 stone
-    orders: one build in eight missed +-10 %, every other came within it). So, as a builder reshapes a
+    a wedge of surface stones easing outward when the formwork goes, move a slope fit by 10-20 %
+    (cases/stability in 24 stone orders: 2 builds missed +-10 %, 22 came within it). So, as a builder reshapes a
     slope that is out of tolerance, a released mound that misses its design is placed again with the
     stones in a fresh order (``run_dir/attempt-K``, up to ``attempts``, the first in ``run_dir``
     itself), unless its stones were too few to fill the design up to the crest as placed (no order
