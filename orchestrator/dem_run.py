@@ -387,6 +387,13 @@ def _write_text_atomic(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
+def _scatter(base: np.ndarray, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """A copy of ``base`` with ``values`` in the ``rows`` (a mask) it selects."""
+    out = base.copy()
+    out[rows] = values
+    return out
+
+
 class _MoundWatch:
     """The child's side of a :class:`MoundCheck`: the mound's change since the reference, and whether it is too much."""
 
@@ -437,14 +444,13 @@ class _Child:
             from orchestrator.kinematics import Kinematics
 
             self.field = FlowField.from_kinematics(Kinematics.load(Path(job.forcing.kinematics)))
-        # The held-fixed bed never moves: the few of its stones that can reach the pile's outline are
-        # found once, and each coupling takes the outline of those and of the mobile stones only.
-        from orchestrator.forces import outline_discs
+        self.outline = None
+        if job.forcing.sampling == "exposure":
+            from orchestrator.forces import OUTLINE_TOLERANCE, Outline
 
-        fixed = self.template.flag == FLAG_FIXED
-        xz, radius = self.template.x[fixed][:, [0, 2]], self.template.radius[fixed]
-        top = outline_discs(xz, radius) if job.forcing.sampling == "exposure" else np.zeros(xz.shape[0], bool)
-        self.fixed_outline = (xz[top], radius[top])
+            fixed = self.template.flag == FLAG_FIXED
+            self.outline = Outline(self.template.x[fixed][:, [0, 2]], self.template.radius[fixed],
+                                   OUTLINE_TOLERANCE * 2.0 * float(self.template.radius[~fixed].min()))
 
     def create_atoms(self, state: ParticleState) -> None:
         lines = []
@@ -473,40 +479,41 @@ class _Child:
     def time(self) -> float:
         return self.lmp.step * self.job.dt
 
-    def mobile(self) -> np.ndarray:
-        return self.template.flag[self.lmp.atom("id") - 1] != FLAG_FIXED
-
     def update_forces(self, step: int, fext: np.ndarray) -> None:
         """fix external callback: eq. 28-29's external force on every mobile particle at this step."""
         from orchestrator import forces
 
         f = self.job.forcing
-        mobile = self.mobile()
+        nlocal = fext.shape[0]
+        # Local atoms first, then the ghosts: under MPI a stone near a subdomain edge is covered by its
+        # neighbour rank's atoms too, which shape the outline over it.
+        ids = self.lmp.atom("id", ghosts=self.outline is not None)
+        moving = self.template.flag[ids - 1] != FLAG_FIXED
+        mobile = moving[:nlocal]
         # Only the mobile particles: the fixed bed (most of the paper's particles) needs no force.
-        xz = self.lmp.atom("x")[mobile][:, [0, 2]]
+        x_all = self.lmp.atom("x", ghosts=self.outline is not None)
+        xz = x_all[:nlocal][mobile][:, [0, 2]]
         radius = self.lmp.atom("radius")[mobile]
         n = xz.shape[0]
         c_l = np.full(n, f.c_l)
         if self.field is None:
             u, dudt, alpha = np.zeros_like(xz), np.zeros_like(xz), np.ones(n)
             submerged = alpha
-        elif f.sampling == "centre":
+        elif self.outline is None:
             # Time from the whole step count: a continued job samples at exactly the times of an unbroken one.
             u, dudt, alpha = self.field.sample(step * self.job.dt, xz)
             submerged = alpha
         else:
-            # The outline of the pile over each mobile stone: the fixed bed's top stones, and the mobile
-            # stones of this rank and its ghosts (under MPI a stone near a subdomain edge is covered by
-            # its neighbour rank's atoms too).
-            moving = self.template.flag[self.lmp.atom("id", ghosts=True) - 1] != FLAG_FIXED
-            fixed_xz, fixed_radius = self.fixed_outline
-            surface = forces.surface_height(
-                xz[:, 0], np.concatenate([fixed_xz, self.lmp.atom("x", ghosts=True)[moving][:, [0, 2]]]),
-                np.concatenate([fixed_radius, self.lmp.atom("radius", ghosts=True)[moving]]))
+            surface = self.outline.surface(n, ids[moving], x_all[moving][:, [0, 2]],
+                                           self.lmp.atom("radius", ghosts=True)[moving])
             e = forces.exposure(xz[:, 1] + radius, surface, 2.0 * radius)
-            points = np.concatenate([xz, forces.reference_points(xz, radius, surface, f.reference_height)])
+            # The flow above the surface only where it counts: a buried stone (e = 0) takes its centre's.
+            exposed = e > 0.0
+            points = np.concatenate([xz, forces.reference_points(xz[exposed], radius[exposed], surface[exposed],
+                                                                 f.reference_height)])
             u2, a2, alpha2 = self.field.sample(step * self.job.dt, points)
-            u, dudt, alpha = (forces.blend_exposed(e, v[:n], v[n:]) for v in (u2, a2, alpha2))
+            u, dudt, alpha = (forces.blend_exposed(e, v[:n], _scatter(v[:n], exposed, v[n:]))
+                              for v in (u2, a2, alpha2))
             submerged = alpha2[:n]
             c_l *= e
         force = forces.morison_force(radius, self.lmp.atom("v")[mobile][:, [0, 2]], u, dudt, alpha,
@@ -514,6 +521,13 @@ class _Child:
         fext[:] = 0.0
         fext[mobile, 0] = force[:, 0]
         fext[mobile, 2] = force[:, 1]
+
+    def command_run(self, steps: int, post: str = "") -> None:
+        """LIGGGHTS' ``run``: the outline is computed afresh at its first coupling, as a job continued from a
+        checkpoint at this step computes it, so the two stay bit-identical."""
+        if self.outline is not None:
+            self.outline.forget()
+        self.lmp.command(f"run {steps}{post}")
 
     def run(self) -> None:
         job = self.job
@@ -533,7 +547,7 @@ class _Child:
         if job.forcing.mode == "water":
             self.lmp.set_external_callback("hydro", self.update_forces)
         expected = self.template.count
-        self.lmp.command("run 0")
+        self.command_run(0)
         self.check_count(expected)
         # Whole coupling intervals: every run then starts on a step where the force callback fires
         # (run set-up calls it with full-step velocities), the same in an unbroken and a continued job.
@@ -573,7 +587,7 @@ class _Child:
         while done < steps_total:
             n = min(out_every, steps_total - done)
             # One run per output interval: the forces come through the callback inside it.
-            self.lmp.command(f"run {n} post no")
+            self.command_run(n, " post no")
             done += n
             self.check_count(expected)
             state = output()

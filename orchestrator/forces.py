@@ -115,9 +115,63 @@ def surface_height(x: np.ndarray, centres: np.ndarray, radius: np.ndarray) -> np
 
     ``centres`` (m, 2) as (x, z). Where no disc covers x the outline is -inf.
     """
-    from orchestrator.porosity import upper_envelope
+    from orchestrator.porosity import Arcs
 
-    return upper_envelope(x, centres[:, 0], centres[:, 1], radius, floor=-np.inf)
+    return Arcs.of(centres[:, 0], centres[:, 1], radius).highest(np.asarray(x, dtype=float))
+
+
+OUTLINE_TOLERANCE = 0.02
+"""How far (in diameters of the smallest moving stone) any stone may move before :class:`Outline` computes
+the outline again: the exposure then changes by at most about 2 x 0.02 = 0.04 between updates."""
+
+
+class Outline:
+    """The pile's outline z_s (:func:`surface_height`) over the moving stones, kept while the pile stands still.
+
+    The outline changes on the time scale of the stones' motion -- once a mound has settled, a stone moves a
+    fraction of its size over many wave periods -- far slower than the coupling interval (about a hundred
+    DEM steps, a hundredth of a wave period), so computing it at every coupling (the largest part of the
+    exposure sampling's cost) is wasted work. It is computed again when a stone that shapes it has moved more
+    than ``tolerance`` (m) since the last computation, when that set of stones changes (stones passing
+    between MPI ranks), or after :meth:`forget`. Between computations each stone keeps the outline height
+    over it: when nothing has moved the exposure is exactly that of a fresh computation.
+
+    The held-fixed bed never moves: the few of its discs that can reach the outline (:func:`outline_discs`)
+    are found and sorted once.
+    """
+
+    def __init__(self, fixed_centres: np.ndarray, fixed_radius: np.ndarray, tolerance: float) -> None:
+        from orchestrator.porosity import Arcs
+
+        top = outline_discs(fixed_centres, fixed_radius)
+        self.fixed = Arcs.of(fixed_centres[top, 0], fixed_centres[top, 1], np.asarray(fixed_radius)[top])
+        self.tolerance = tolerance
+        self.updates = 0  # how often the outline was computed (for tests and profiling)
+        self._key: tuple[int, np.ndarray, np.ndarray] | None = None
+        self._surface = np.zeros(0)
+
+    def forget(self) -> None:
+        """Compute the outline afresh at the next call (a run continued from a restart does, so an unbroken one must too)."""
+        self._key = None
+
+    def surface(self, n: int, ids: np.ndarray, centres: np.ndarray, radius: np.ndarray) -> np.ndarray:
+        """z_s over the first ``n`` of the moving stones ``ids`` (centres (m, 2) as (x, z), ``radius`` (m,)).
+
+        The first ``n`` are the stones forced here; the others (MPI ghost atoms) only shape the outline.
+        """
+        from orchestrator.porosity import Arcs
+
+        if self._key is not None:
+            count, ids0, centres0 = self._key
+            if (count == n and np.array_equal(ids, ids0)
+                    and np.max(np.sum((centres - centres0) ** 2, axis=1), initial=0.0) <= self.tolerance**2):
+                return self._surface
+        x = centres[:n, 0]
+        moving = Arcs.of(centres[:, 0], centres[:, 1], radius)
+        self._surface = np.maximum(self.fixed.highest(x), moving.highest(x))
+        self._key = (n, ids.copy(), centres.copy())
+        self.updates += 1
+        return self._surface
 
 
 def outline_discs(centres: np.ndarray, radius: np.ndarray) -> np.ndarray:

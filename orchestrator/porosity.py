@@ -162,25 +162,54 @@ def lower_envelope(x_grid: np.ndarray, x: np.ndarray, z: np.ndarray, r: np.ndarr
 
 
 def _envelope(x_grid: np.ndarray, x: np.ndarray, z: np.ndarray, r: np.ndarray, fill: float, upper: bool) -> np.ndarray:
-    x_grid = np.asarray(x_grid, dtype=float)
     x, z, r = _check_particles(x, z, r)
     sign = 1.0 if upper else -1.0
-    out = np.full(x_grid.shape, sign * fill)
-    order = np.argsort(x_grid)
-    xs = x_grid[order]
-    start, stop = np.searchsorted(xs, x - r, side="left"), np.searchsorted(xs, x + r, side="right")
-    width = int(np.max(stop - start, initial=0))
-    if width == 0:
-        return sign * out
-    idx = start[:, None] + np.arange(width)[None, :]
-    valid = idx < stop[:, None]
-    idx = np.minimum(idx, xs.size - 1)
-    half = np.sqrt(np.maximum(r[:, None] ** 2 - (xs[idx] - x[:, None]) ** 2, 0.0))
-    height = np.where(valid, sign * z[:, None] + half, -np.inf)
-    best = np.full(xs.size, -np.inf)
-    np.maximum.at(best, idx.ravel(), height.ravel())
-    out[order] = np.maximum(sign * fill, best)
-    return sign * out
+    return sign * np.maximum(sign * fill, Arcs.of(x, sign * z, r).highest(np.asarray(x_grid, dtype=float)))
+
+
+@dataclass(frozen=True)
+class Arcs:
+    """The upper halves of discs, sorted along x: the highest of them over any x (the upper envelope).
+
+    Sorted once (:meth:`of`), evaluated at many points: the fixed bed's outline is needed at every
+    force coupling, at the moving stones' x.
+    """
+
+    x: np.ndarray
+    z: np.ndarray
+    r: np.ndarray
+
+    @classmethod
+    def of(cls, x: np.ndarray, z: np.ndarray, r: np.ndarray) -> Arcs:
+        order = np.argsort(x, kind="stable")
+        return cls(*(np.ascontiguousarray(a[order], dtype=float) for a in (x, z, r)))
+
+    def highest(self, points: np.ndarray) -> np.ndarray:
+        """max_j z_j + sqrt(r_j^2 - (x - x_j)^2) over the discs with x_j - r_j <= x <= x_j + r_j, at each x of
+        ``points`` (-inf where none covers it).
+
+        Each point gathers the discs whose centre lies within the largest radius of it (a window of the
+        sorted centres; the margin only widens it) and keeps those whose span holds it: the work is the
+        number of point-disc pairs that near, not points x discs.
+        """
+        out = np.full(points.shape, -np.inf)
+        if self.x.size == 0 or points.size == 0:
+            return out
+        reach = float(self.r.max()) * (1.0 + 1e-9) + 1e-12
+        first = np.searchsorted(self.x, points - reach, side="left")
+        count = np.searchsorted(self.x, points + reach, side="right") - first
+        offsets = np.cumsum(count) - count
+        total = int(offsets[-1] + count[-1])
+        if total == 0:
+            return out
+        disc = np.arange(total) - np.repeat(offsets - first, count)
+        at = np.repeat(points, count)
+        r, dx = self.r[disc], at - self.x[disc]
+        covered = (at >= self.x[disc] - r) & (at <= self.x[disc] + r)
+        height = np.where(covered, self.z[disc] + np.sqrt(np.maximum(r**2 - dx**2, 0.0)), -np.inf)
+        some = count > 0
+        out[some] = np.maximum.reduceat(height, offsets[some])
+        return out
 
 
 def mound_mask(grid: FlumeGrid, x: np.ndarray, z: np.ndarray, r: np.ndarray) -> np.ndarray:
