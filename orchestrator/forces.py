@@ -121,8 +121,10 @@ def surface_height(x: np.ndarray, centres: np.ndarray, radius: np.ndarray) -> np
 
 
 OUTLINE_TOLERANCE = 0.02
-"""How far (in diameters of the smallest moving stone) any stone may move before :class:`Outline` computes
-the outline again: the exposure then changes by at most about 2 x 0.02 = 0.04 between updates."""
+"""How far (in diameters D of the smallest moving stone) any stone may move before :class:`Outline` computes
+the outline again. Between computations, with every stone moved by at most d = 0.02 D, a stone's exposure is
+off by (2 d + sqrt(4 r d)) / D at most (an arc is steepest at its edge), by about 2 d / D = 0.04 where the
+outline is smooth."""
 
 
 class Outline:

@@ -141,3 +141,69 @@ def test_outline_of_the_discs_kept_is_the_outline_of_all_of_them():
     x = np.concatenate([rng.uniform(-0.05, 1.3, 20000), centres[:, 0], centres[:, 0] + radius])
     assert np.array_equal(forces.surface_height(x, centres[keep], radius[keep]),
                           forces.surface_height(x, centres, radius))
+
+
+def test_arcs_give_the_highest_arc_over_each_point_as_every_disc_would():
+    from orchestrator.porosity import Arcs
+
+    rng = np.random.default_rng(3)
+    x, z = rng.uniform(0.0, 1.0, 150), rng.uniform(0.0, 0.3, 150)
+    r = rng.choice([0.01, 0.015, 0.02], 150)
+    points = np.concatenate([rng.uniform(-0.1, 1.1, 500), x - r, x + r, x])
+    # every disc against every point, with the same span test
+    covered = (points[:, None] >= x - r) & (points[:, None] <= x + r)
+    arcs = z + np.sqrt(np.maximum(r**2 - (points[:, None] - x) ** 2, 0.0))
+    expected = np.where(covered, arcs, -np.inf).max(axis=1)
+    assert np.array_equal(Arcs.of(x, z, r).highest(points), expected)
+    assert np.all(Arcs.of(x[:0], z[:0], r[:0]).highest(points) == -np.inf)
+
+
+def _pile() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A fixed row of r = 1 cm discs and 40 stones of r = 1.5-2 cm in two loose layers on it."""
+    rng = np.random.default_rng(11)
+    bed = np.column_stack([np.arange(50) * 0.02, np.full(50, 0.01)])
+    stones = np.column_stack([np.tile(np.arange(20) * 0.04 + 0.1, 2) + rng.uniform(-0.005, 0.005, 40),
+                              np.repeat([0.04, 0.075], 20) + rng.uniform(-0.003, 0.003, 40)])
+    return bed, np.full(50, 0.01), stones, rng.choice([0.015, 0.02], 40)
+
+
+def test_outline_is_kept_while_the_pile_stands_still_and_recomputed_when_a_stone_moves():
+    bed, bed_r, stones, r = _pile()
+    ids = np.arange(51, 91)
+    tolerance = forces.OUTLINE_TOLERANCE * 2 * r.min()
+    outline = forces.Outline(bed, bed_r, tolerance)
+
+    def fresh(centres: np.ndarray) -> np.ndarray:
+        return forces.surface_height(centres[:, 0], np.concatenate([bed, centres]), np.concatenate([bed_r, r]))
+
+    first = outline.surface(40, ids, stones, r)
+    assert outline.updates == 1
+    assert np.array_equal(first, fresh(stones))
+    # Nothing moved: the same outline, exactly, without computing it.
+    assert np.array_equal(outline.surface(40, ids, stones.copy(), r), fresh(stones))
+    assert outline.updates == 1
+    # Every stone moved less than the tolerance: still kept, and the exposure within the bound of that
+    # displacement d: the outline over a stone moves by at most d + sqrt(2 r (2 d)) (an arc's steepest
+    # part is its edge), the stone's top by d.
+    rng = np.random.default_rng(5)
+    step = rng.normal(size=stones.shape)
+    step *= 0.9 * tolerance / np.linalg.norm(step, axis=1, keepdims=True)
+    moved = stones + step
+    kept = outline.surface(40, ids, moved, r)
+    assert outline.updates == 1
+    top = moved[:, 1] + r
+    e_kept, e_fresh = forces.exposure(top, kept, 2 * r), forces.exposure(top, fresh(moved), 2 * r)
+    d = 0.9 * tolerance
+    bound = (2 * d + np.sqrt(4 * r.max() * d)) / (2 * r)
+    assert np.all(np.abs(e_kept - e_fresh) <= bound + 1e-12)
+    assert np.abs(e_kept - e_fresh).max() > 0, "the outline kept is the one computed before the move"
+    # One stone moved more than the tolerance: computed again, exactly as afresh.
+    moved[7] += [0.0, 3 * tolerance]
+    assert np.array_equal(outline.surface(40, ids, moved, r), fresh(moved))
+    assert outline.updates == 2
+    # Another set of stones (a ghost atom gone), or forget(): computed again.
+    outline.surface(39, ids[:39], moved[:39], r[:39])
+    assert outline.updates == 3
+    outline.forget()
+    outline.surface(39, ids[:39], moved[:39], r[:39])
+    assert outline.updates == 4
