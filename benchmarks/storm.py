@@ -5,7 +5,7 @@ builds it (orchestrator.mound.build_mound: poured into its formwork, trimmed, se
 with the case's contacts and ``contact.timestep = "auto"`` (a tenth of sqrt(m_min / K_max) of the mobile
 stones). Its DEM then runs ``WAVES`` waves as one long stage would (orchestrator.dem_run.run_dem_stage:
 the periodic wave record repeated, an output every wave, a LIGGGHTS restart every 10): on the case's
-2 LIGGGHTS ranks. The record is a linear (Airy) wave of the kim2008 height and period on the export
+2 LIGGGHTS ranks (``--ranks 1``: one, which for these ~600 moving stones is as fast and leaves a core free). The record is a linear (Airy) wave of the kim2008 height and period on the export
 grid of a real one (--kinematics takes the kinematics.npz of a real kim2008 wave run instead).
 
 Once the mound has settled the cost per wave is steady (the same particles, contacts and coupling
@@ -35,19 +35,21 @@ WAVES = 50
 STORM = 1000
 
 
-def storm_case() -> Case:
+def storm_case(ranks: int | None = None) -> Case:
     case = load_case(shipped("cases") / "kim2008" / "case.toml")
     stages = case.stages.model_copy(update={"duration": None, "number_of_waves": float(WAVES), "count": 1,
                                             "output_interval": case.waves.period, "restart_interval": 10})
     contact = case.contact.model_copy(update={"timestep": "auto"})
-    return case.model_copy(update={"stages": stages, "contact": contact})
+    resources = case.resources.model_copy(update={"liggghts_ranks": ranks or case.resources.liggghts_ranks})
+    return case.model_copy(update={"stages": stages, "contact": contact, "resources": resources})
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kinematics", type=Path, help="kinematics.npz of a real kim2008 wave run")
+    parser.add_argument("--ranks", type=int, help="LIGGGHTS ranks (default: the case's, 2)")
     args = parser.parse_args()
-    case = storm_case()
+    case = storm_case(args.ranks)
     period = case.waves.period
     with tempfile.TemporaryDirectory(prefix="vofdem-storm-") as tmp:
         root = Path(tmp)

@@ -113,7 +113,11 @@ def mpi_prefix(ranks: int) -> list[str]:
     if ranks <= 1:
         return []
     # --bind-to none: with binding, two ranks on this 2-core machine ran 3x slower than serial.
-    return ["mpirun", "--allow-run-as-root", "--oversubscribe", "--bind-to", "none", "-np", str(ranks)]
+    # mpi_yield_when_idle: a rank waiting for the other gives up its core instead of spinning on it. With
+    # other work on the cores, a spinning rank takes the core its partner needs: 3 waves of the kim2008
+    # storm on 2 LIGGGHTS ranks took 37-47 s spinning, 8-9 s yielding (load average 4.4 both times).
+    return ["mpirun", "--allow-run-as-root", "--oversubscribe", "--bind-to", "none",
+            "--mca", "mpi_yield_when_idle", "1", "-np", str(ranks)]
 
 
 def log_tail(log: Path, lines: int = LOG_TAIL_LINES) -> str:
