@@ -69,7 +69,7 @@ def main() -> None:
           f"{result.particle_steps_per_second:.3g} particle-steps/s, "
           f"record {'from ' + str(args.kinematics) if args.kinematics else 'linear (Airy), synthetic'}")
     print(f"scaled linearly from {waves:.1f} to {STORM} waves: {per_wave:.2f} s per wave; from the CPU time of "
-          f"LIGGGHTS rank 0 ({result.cpu_seconds:.1f} s: its own work, not the time it waited for a core or another rank): "
+          f"LIGGGHTS rank 0 ({result.cpu_seconds:.1f} s: its own work, not its waits for a core or the other rank): "
           f"{result.cpu_seconds / waves * STORM / 60:.1f} min per {STORM} waves")
     print(f"minutes_per_1000_waves: {per_wave * STORM / 60:.1f}")
 
