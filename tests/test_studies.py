@@ -13,6 +13,7 @@ import tomli_w
 from typer.testing import CliRunner
 
 from orchestrator.cli import app
+from orchestrator.config import load_case
 from orchestrator.studies import (Ensemble, Study, StudyError, design_points, ensemble_seeds, ensemble_statistics,
                                   members_of)
 
@@ -86,7 +87,7 @@ def test_per_stage_wave_keys_can_be_varied() -> None:
     members = members_of(study(case={**_demo(), "stages": {**_demo()["stages"], "waves": [{}, {"height": 0.1}]}},
                                axis=[{"key": "stages.waves.1.height", "values": [0.12, 0.1]}]))
     assert [m.case.stage_waves(1).height for m in members] == [0.12, 0.1]
-    assert all(m.case.stage_waves(0).height == 0.16 for m in members)
+    assert all(m.case.stage_waves(0).height == _demo()["waves"]["height"] for m in members)
 
 
 def _demo() -> dict:
@@ -196,6 +197,6 @@ def test_a_wave_theory_out_of_its_range_is_refused_before_the_run(tmp_path: Path
 
 def test_a_shipped_case_by_name_is_a_base_case_and_a_missing_one_is_refused() -> None:
     members = members_of(Study.model_validate({"name": "s", "case": "demo"}))
-    assert len(members) == 1 and members[0].case.waves.height == 0.16
+    assert len(members) == 1 and members[0].case.waves == load_case(DEMO).waves
     with pytest.raises(StudyError, match="case = 'no-such-case': .*no such case file"):
         members_of(Study.model_validate({"name": "s", "case": "no-such-case"}))
