@@ -289,6 +289,10 @@ def members_of(study: Study, study_file: Path | None = None) -> list[Member]:
                 _set(data, "monte_carlo.enabled", True)
                 _set(data, "monte_carlo.seed", seed)
                 coefficients = "random"
+            if coefficients == "random":
+                # A random-only member is one realisation: its mound is its own (stone order and contact
+                # classes of its seed); there is no constant variant whose mound it could share.
+                data.setdefault("monte_carlo", {})["shared_mound"] = False
             member_id = point if seed is None else f"{point}-s{seed}"
             data["name"] = f"{study.name}-{member_id}"
             resources = data.get("resources", {})

@@ -200,3 +200,11 @@ def test_a_shipped_case_by_name_is_a_base_case_and_a_missing_one_is_refused() ->
     assert len(members) == 1 and members[0].case.waves == load_case(DEMO).waves
     with pytest.raises(StudyError, match="case = 'no-such-case': .*no such case file"):
         members_of(Study.model_validate({"name": "s", "case": "no-such-case"}))
+
+
+def test_a_random_only_member_builds_its_own_mound() -> None:
+    shared = {**_demo(), "monte_carlo": {**_demo()["monte_carlo"], "shared_mound": True}}
+    members = members_of(study(case=shared, ensemble={"members": 2}))
+    assert all(m.coefficients == "random" and not m.case.monte_carlo.shared_mound for m in members)
+    both = members_of(study(case=shared, coefficients="both"))
+    assert both[0].case.monte_carlo.shared_mound
