@@ -55,6 +55,7 @@ from orchestrator import forces
 from orchestrator.config import Case, parse_case
 from orchestrator.dem_run import ParticleState
 from orchestrator.mesh import FlumeGrid
+from orchestrator.physics import NOMINAL_PER_DIAMETER
 from orchestrator.mound import build_mound, stone_radii, stone_rows
 from orchestrator.porosity import solid_fraction
 from orchestrator.postprocessing import mound_stones, nominal_diameter, state_profile
@@ -151,8 +152,8 @@ def threshold_rolling_resistance(case: Case, coefficient: float) -> float:
     if not 0.0 < coefficient <= 2.0:
         raise ValueError(f"--threshold = {coefficient}: an Izbash coefficient must be in (0, 2] "
                          f"(exposed stone {forces.IZBASH_EXPOSED}, embedded {forces.IZBASH_EMBEDDED})")
-    dn50 = nominal_diameter(np.array([g.radius for g in mound.gradation for _ in range(g.count)]))
-    radius = 0.5 * dn50 / (math.pi / 6) ** (1 / 3)
+    dn50 = nominal_diameter(stone_radii(case))
+    radius = 0.5 * dn50 / NOMINAL_PER_DIAMETER
     speed = forces.izbash_speed(coefficient, dn50, mound.density, case.fluid.density)
     try:
         return forces.rolling_resistance_for_threshold(radius, speed, mound.density, case.fluid.density,

@@ -247,7 +247,6 @@ def terminal_velocity(radius: float, rho_p: float, rho: float, c_d: float, g: fl
     return float(np.sqrt(8 * radius * g * (rho_p - rho) / (3 * rho * c_d)))
 
 
-
 IZBASH_EXPOSED, IZBASH_EMBEDDED = 0.86, 1.20
 """Izbash's coefficients C of U_c = C sqrt(2 g Delta D): a stone lying exposed on others, one embedded among them."""
 IZBASH_CENTRE = float(np.sqrt(IZBASH_EXPOSED * IZBASH_EMBEDDED))
@@ -299,8 +298,8 @@ def rolling_resistance_for_threshold(radius: float, speed: float, rho_p: float, 
     def excess(mu_r: float) -> float:
         return pivot_threshold(radius, radius, rho_p, rho, c_d, c_l, mu_r, g) - speed
 
-    if excess(0.0) > 0.0:
-        bare = pivot_threshold(radius, radius, rho_p, rho, c_d, c_l, 0.0, g)
+    bare = excess(0.0) + speed
+    if bare > speed:
         raise ValueError(f"a threshold of {speed:.3f} m/s is below that of a frictionless pivot ({bare:.3f} m/s): "
                          "no rolling resistance gives it")
     return float(brentq(excess, 0.0, 2.0 * np.sqrt(3.0) * (1.0 - 1e-9), xtol=1e-6))

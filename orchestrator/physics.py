@@ -30,6 +30,10 @@ def ursell(height: float, period: float, depth: float) -> float:
     return height * wavelength(period, depth) ** 2 / depth**3
 
 
+NOMINAL_PER_DIAMETER = (np.pi / 6.0) ** (1.0 / 3.0)
+"""D_n / D of a sphere, 0.806: its nominal diameter (the side of the cube of its volume) over its diameter."""
+
+
 def sphere_mass(radius, density: float):
     """Mass 4/3 pi r^3 rho_p of a sphere (works element-wise on arrays)."""
     return density * 4.0 / 3.0 * np.pi * np.asarray(radius, dtype=float) ** 3

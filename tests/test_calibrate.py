@@ -121,7 +121,7 @@ def test_threshold_sets_the_rolling_resistance_by_the_moment_balance():
     centre = cal.threshold_rolling_resistance(case, forces.IZBASH_CENTRE)
     embedded = cal.threshold_rolling_resistance(case, forces.IZBASH_EMBEDDED)
     assert 0.0 < centre < embedded
-    dn50 = nominal_diameter(np.array([g.radius for g in case.mound.gradation for _ in range(g.count)]))
+    dn50 = nominal_diameter(stone_radii(case))
     radius = 0.5 * dn50 / (np.pi / 6) ** (1 / 3)
     speed = forces.pivot_threshold(radius, radius, case.mound.density, case.fluid.density, case.morison.drag,
                                    case.morison.lift, centre)

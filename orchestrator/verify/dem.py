@@ -24,7 +24,7 @@ from orchestrator import forces, properties
 from orchestrator.config import LIFT_COEFFICIENT, Contact, Morison
 from orchestrator.dem_run import FLAG_FIXED, FLAG_MOUND, Domain, Forcing, ParticleState, prepare_job, run_job
 from orchestrator.kinematics import Kinematics
-from orchestrator.physics import GRAVITY, sphere_mass
+from orchestrator.physics import GRAVITY, NOMINAL_PER_DIAMETER, sphere_mass
 from orchestrator.verify import Figure, verification
 
 RADIUS = 0.01
@@ -226,7 +226,7 @@ def incipient_motion(workdir: Path) -> Figure:
     radius, bed_radius = 0.02, 0.015
     measured, predicted = incipient_speed(_new_folder(workdir, "incipient"), radius, bed_radius)
     error = abs(measured / predicted - 1) * 100
-    d_n = float((math.pi / 6) ** (1 / 3) * 2 * radius)
+    d_n = NOMINAL_PER_DIAMETER * 2 * radius
     low, high = forces.izbash_band(d_n, DENSITY, 1000.0)
     inside = low <= measured <= high
     details = (f"stone r = {radius} m on a row of fixed r = {bed_radius} m stones, C_D = {Morison().drag}, "

@@ -29,7 +29,9 @@ import numpy as np
 
 from orchestrator.config import Case, load_case, parse_case
 from orchestrator.dem_run import ParticleState
+from orchestrator.geometry import Trapezoid
 from orchestrator.kinematics import Kinematics
+from orchestrator.mound import build_mound, stone_radii
 from orchestrator.postprocessing import (
     VDM_WAVES,
     damage_at_waves,
@@ -75,8 +77,6 @@ def crest_ratio(case: Case, mound_folder: Path) -> float:
 
 def build_mounds(workdir: Path, base: Case) -> RunFolder:
     """The incipient mound of every seed (``mounds/mound-SEED``), one after another."""
-    from orchestrator.mound import build_mound
-
     mounds = RunFolder(workdir / "mounds", base)
     for seed in SEEDS:
         case = variant(base, HEIGHTS[0], seed)
@@ -117,7 +117,7 @@ def run_height(workdir: Path, mounds: RunFolder, base: Case, height: float) -> l
     return rows
 
 
-def damage_after(reference: ParticleState, final: ParticleState, dem: Path, seconds: float, trapezoid,
+def damage_after(reference: ParticleState, final: ParticleState, dem: Path, seconds: float, trapezoid: Trapezoid,
                  x_grid: np.ndarray) -> float:
     """S of the DEM run's output frame nearest ``seconds`` after its start (its states.npz)."""
     with np.load(dem / "states.npz") as frames:
@@ -188,7 +188,7 @@ def stability(workdir: Path) -> Figure:
     # Two heights at a time: each point is a serial solver run, and the machine has two cores.
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
         rows = [row for rows in pool.map(lambda h: run_height(workdir, mounds, base, h), HEIGHTS) for row in rows]
-    dn50 = nominal_diameter(np.array([g.radius for g in base.mound.gradation for _ in range(g.count)]))
+    dn50 = nominal_diameter(stone_radii(base))
     crest = float(np.mean([r["crest_ratio"] for r in rows if r["height"] == HEIGHTS[0]]))
     table = []
     for h in sorted(HEIGHTS):
