@@ -91,6 +91,9 @@ def solver_env() -> dict[str, str]:
     env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
     env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
     env.setdefault("OMPI_MCA_rmaps_base_oversubscribe", "1")
+    # A one-rank LIGGGHTS (no mpirun) is an MPI singleton: without this, Open MPI starts an orted daemon
+    # for it, 0.15-0.2 s per DEM job here and ~10 % of a core while it runs, taken from a neighbouring member.
+    env.setdefault("OMPI_MCA_ess_singleton_isolated", "1")
     env.setdefault("OMP_NUM_THREADS", "1")
     return env
 

@@ -70,6 +70,18 @@ MEMBERS = "members"
 MEMBER_CASES = "cases"
 TABLE, PARQUET, UNITS, STATS = "study.csv", "study.parquet", "study.units.json", "study-stats.csv"
 BAND = (0.05, 0.95)
+
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.worker.memory.monitor-interval": "5s",
+}
+"""Dask settings for workers whose tasks only wait on a member process. Dask's defaults sample each
+worker's threads every 10 ms (the profiler) and wake its event loop every 20 ms (the tick watchdog):
+measured here, two idle workers of a LocalCluster took 4.0 CPU-seconds in 20 s with the defaults (a
+fifth of a core, taken from the members' solvers), 0.39 s with these."""
 """The ensemble band: 5 and 95 % quantiles."""
 
 
@@ -393,6 +405,12 @@ def current_step(root: Path) -> str:
 # clusters
 
 
+def quiet_worker_env() -> dict[str, str]:
+    """:data:`QUIET_WORKERS` as the ``DASK_*`` environment variables a worker started elsewhere reads."""
+    return {"DASK_" + key.upper().replace(".", "__").replace("-", "_"): str(value)
+            for key, value in QUIET_WORKERS.items()}
+
+
 def _default_workers(study: Study) -> int:
     return study.workers.count or max(1, (os.cpu_count() or 1) // study.workers.cores)
 
@@ -418,8 +436,9 @@ def cluster_client(study: Study, workers: int, scheduler: str | None, slurm: boo
         options.setdefault("memory", dask.config.get("jobqueue.slurm.memory") or "2GB")
         logs.mkdir(parents=True, exist_ok=True)
         # One member at a time per job (one dask thread) on workers.cores reserved CPUs.
+        quiet = [f"export {name}={value}" for name, value in quiet_worker_env().items()]
         cluster = SLURMCluster(cores=1, processes=1, job_cpu=study.workers.cores, python=sys.executable,
-                               log_directory=str(logs), **options)
+                               log_directory=str(logs), job_script_prologue=quiet, **options)
         cluster.scale(jobs=workers)
         with cluster, Client(cluster) as client:
             yield client
@@ -428,7 +447,7 @@ def cluster_client(study: Study, workers: int, scheduler: str | None, slurm: boo
     # well as dask's default spawned interpreter, which re-imports Python and the libraries: measured
     # (loaded machine), 1.5-1.9 s to start two spawned workers and 0.7-1.3 s to close them, against 0.3
     # and 0.1 s forked -- on 15 s members that is the difference benchmarks/study_throughput.py sees.
-    with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
+    with dask.config.set({"distributed.worker.multiprocessing-method": "fork", **QUIET_WORKERS}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=40)
         with cluster, Client(cluster) as client:

@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 
 from orchestrator.cli import app
 from orchestrator.config import load_case
-from orchestrator.studies import (Ensemble, Study, StudyError, design_points, ensemble_seeds, ensemble_statistics,
-                                  members_of)
+from orchestrator.studies import (QUIET_WORKERS, Ensemble, Study, StudyError, cluster_client, design_points,
+                                  ensemble_seeds, ensemble_statistics, members_of, quiet_worker_env)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "cases" / "demo" / "case.toml"
@@ -136,6 +136,28 @@ def test_unreachable_scheduler_is_refused(tmp_path: Path) -> None:
         port = s.getsockname()[1]
     refused(tmp_path, {}, f"--scheduler tcp://127.0.0.1:{port}: cannot reach the dask scheduler",
             options=("--scheduler", f"tcp://127.0.0.1:{port}"))
+
+
+def test_local_workers_run_without_profiler_and_fast_ticks(tmp_path: Path) -> None:
+    """The workers only wait on member processes: dask's 10 ms profiler and 20 ms tick are off / slowed."""
+    import dask
+
+    def settings() -> dict:
+        return {key: dask.config.get(key) for key in QUIET_WORKERS}
+
+    with cluster_client(study(), 2, None, False, tmp_path) as client:
+        seen = client.run(settings)
+    assert len(seen) == 2
+    assert all(values == QUIET_WORKERS for values in seen.values())
+
+
+def test_slurm_workers_get_the_quiet_settings_from_their_environment() -> None:
+    """The variables a Slurm job exports read back, through dask's own parser, as the same settings."""
+    import dask
+
+    read = dask.config.collect_env(quiet_worker_env())
+    for key, value in QUIET_WORKERS.items():
+        assert dask.config.get(key, config=read) == value, key
 
 
 def test_ensemble_statistics_per_point_and_stage() -> None:
