@@ -1,8 +1,9 @@
 """Wall time of the paper's case end to end: cases/kim2008 (both variants, two stages of 15 s, dt 5e-6 s).
 
-``vofdem run`` of the shipped case in a temporary run folder, on the case's ranks (2 + 2 on this
-2-core machine), and the share of each kind of step (incipient mound, its porosity, wave runs, DEM
-stages, porosity rebuilds, report) from the run's journal.json. ``--shared-mound`` runs it with
+``vofdem run`` of the shipped case in a temporary run folder, on the case's resources (2 interFoam
+ranks, 1 LIGGGHTS rank, the variants side by side), and the computing time of each kind of step
+(incipient mound, its porosity, wave runs, DEM stages, porosity rebuilds, report) from the run's
+journal.json: side by side, the steps' times add up to more than the wall time. ``--shared-mound`` runs it with
 ``monte_carlo.shared_mound = true`` (the random variant starts from the constant variant's mound and
 shares its stage-1 wave run: one mound build and one wave run fewer), the lever the paper itself used.
 ``--keep DIR`` keeps the run folder there. Costs ~40-60 min of both cores. Last line: ``minutes: X``

@@ -307,13 +307,24 @@ class Resources(Section):
     memory_limit: Annotated[float, Field(gt=0, le=1e5)] = Field(8.0, description="GB of memory a run may use")
     disk_limit: Annotated[float, Field(gt=0, le=1e6)] = Field(20.0, description="GB a run folder may fill")
     hours_limit: Annotated[float, Field(gt=0, le=1e5)] = Field(48.0, description="estimated computing hours")
+    side_by_side: bool = Field(False, description="run the constant and random variants' independent steps at "
+                               "the same time whenever their ranks fit in the cores")
+    cores: Annotated[int, Field(gt=0, le=1024)] | None = Field(
+        None, description="cores the run may use at once (default: all of this machine's)")
+
+    @property
+    def core_budget(self) -> int:
+        return self.cores or os.cpu_count() or 1
 
     @model_validator(mode="after")
     def _ranks_within_cores(self) -> Resources:
-        cores = os.cpu_count() or 1
+        machine = os.cpu_count() or 1
+        if self.cores is not None and self.cores > machine:
+            raise ValueError(f"cores = {self.cores} is more than the {machine} cores of this machine")
         for name in ("openfoam_ranks", "liggghts_ranks"):
-            if getattr(self, name) > cores:
-                raise ValueError(f"{name} = {getattr(self, name)} is more than the {cores} cores of this machine "
+            if getattr(self, name) > self.core_budget:
+                where = f"resources.cores = {self.cores}" if self.cores else f"the {machine} cores of this machine"
+                raise ValueError(f"{name} = {getattr(self, name)} is more than {where} "
                                  "(oversubscribed ranks run slower than fewer ranks)")
         return self
 

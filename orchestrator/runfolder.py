@@ -27,6 +27,7 @@ import os
 import platform
 import shutil
 import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -268,11 +269,15 @@ def recorded_case(root: Path) -> tuple[dict[str, Any], Case | None]:
     return case.model_dump(mode="json"), case
 
 
+SCHEDULING = ("resources.side_by_side:", "resources.cores:")
+"""Case keys that decide when steps run, not what they compute: changing them resumes a run folder."""
+
+
 def compare(root: Path, case: Case) -> tuple[list[str], int | None]:
     """How ``case`` differs from the case the started run folder ``root`` was made from: (the changed
     inputs, None), or ([], N) when it only adds stages to the folder's N (([], None): the same case)."""
     inputs, previous = recorded_case(root)
-    changed = _differences(inputs, case.model_dump(mode="json"))
+    changed = [c for c in _differences(inputs, case.model_dump(mode="json")) if not c.startswith(SCHEDULING)]
     if changed and previous is not None and extends(previous, case):
         return [], previous.stages.count
     return changed, None
@@ -288,6 +293,8 @@ class RunFolder:
         self.deleted: list[str] = []
         """What ``open(force=True)`` deleted (relative names), for the user to be told."""
         self._lock: IO[str] | None = None
+        self._journal_lock = threading.Lock()
+        """Two variants' chains may complete steps at once (``resources.side_by_side``)."""
 
     @classmethod
     def open(cls, root: Path, case_path: Path | Case, force: bool = False) -> RunFolder:
@@ -457,9 +464,10 @@ class RunFolder:
             shutil.rmtree(old)
         else:
             partial.replace(final)
-        journal = self.journal
-        journal[name] = record
-        _write_json(self.root / RunLayout.JOURNAL, journal)
+        with self._journal_lock:
+            journal = self.journal
+            journal[name] = record
+            _write_json(self.root / RunLayout.JOURNAL, journal)
         return final
 
     def record(self, name: str) -> dict[str, Any]:

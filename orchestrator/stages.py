@@ -18,13 +18,16 @@ stones are assigned when the mound is built, and the mound settles under them. W
 ``monte_carlo.shared_mound`` the random variant takes the constant variant's mound instead, re-settled
 under its own contacts (orchestrator.mound.share_mound), with its porosity and stage-1 wave run (the
 paper's one incipient mound for both): its steps then name the step they share (``shared_with``).
+With ``resources.side_by_side`` the two chains run at once, their solver steps sharing the run's cores.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import threading
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,6 +52,28 @@ CHECK_CASE = "case.json"
 """The variant's case, in an adaptive stage's DEM folder: what its DEM child rebuilds the porosity on."""
 CONTINUITY_WARNING = 0.05
 """Largest jump between the wave record's last and first frames (of its largest speed) taken as steady."""
+
+
+class CoreBudget:
+    """The cores the steps of a run share (``resources.cores``): a solver step holds as many as it has
+    ranks while it runs, so side-by-side chains never oversubscribe the machine and a step never runs
+    on fewer ranks than the case asks (its result does not depend on what ran beside it)."""
+
+    def __init__(self, cores: int) -> None:
+        self._free = cores
+        self._changed = threading.Condition()
+
+    @contextmanager
+    def hold(self, ranks: int) -> Iterator[None]:
+        with self._changed:
+            self._changed.wait_for(lambda: self._free >= ranks)
+            self._free -= ranks
+        try:
+            yield
+        finally:
+            with self._changed:
+                self._free += ranks
+                self._changed.notify_all()
 
 
 def variants_of(case: Case) -> tuple[Variant, ...]:
@@ -124,7 +149,8 @@ def _shared(run: RunFolder, source: str, folder: Path, name: str) -> dict[str, o
     return {**figures, "shared_with": source}
 
 
-def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True) -> Iterator[StageOutputs]:
+def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
+                budget: CoreBudget | None = None) -> Iterator[StageOutputs]:
     """Run (or resume) every stage of one variant, yielding each stage as it completes.
 
     ``stages.rebuild = "fixed"``: ``stages.count`` stages of their given lengths. ``"adaptive"``: the
@@ -133,6 +159,8 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True) ->
     which, when and by how much) or with the storm.
     """
     case, layout = variant_case(run.case, variant), run.layout
+    budget = budget or CoreBudget(case.resources.core_budget)
+    openfoam, liggghts = case.resources.openfoam_ranks, case.resources.liggghts_ranks
 
     # monte_carlo.shared_mound: the random variant takes the constant variant's incipient mound (under its
     # own contacts, orchestrator.mound.share_mound), that mound's porosity and its stage-1 wave run.
@@ -142,10 +170,11 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True) ->
                         f"variant's mound and stage-1 wave run; run the {SHARED_FROM} variant first")
 
     def mound_step(folder: Path) -> dict[str, float | str | bool | list[str]]:
-        if shared:
-            final, report = share_mound(case, layout.incipient(SHARED_FROM), folder)
-        else:
-            final, report = build_mound(case, folder)
+        with budget.hold(liggghts):
+            if shared:
+                final, report = share_mound(case, layout.incipient(SHARED_FROM), folder)
+            else:
+                final, report = build_mound(case, folder)
         return {"particles": str(final.relative_to(folder)), "crest_error": report.crest_error,
                 "lost": report.lost, "within_design": report.within_design, "design_misses": report.design_misses(),
                 **({"shared_with": layout.mound(SHARED_FROM)} if shared else {})}
@@ -183,16 +212,20 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True) ->
                              lambda folder: _shared(run, layout.stage(SHARED_FROM, 1, "waves"), folder,
                                                     RunLayout.KINEMATICS))
         else:
-            waves = run.step(layout.stage(variant, stage, "waves"),
-                             lambda folder: _waves(stage_case, porosity, folder))
+            def waves_step(folder: Path) -> dict[str, float | str]:
+                with budget.hold(openfoam):
+                    return _waves(stage_case, porosity, folder)
+
+            waves = run.step(layout.stage(variant, stage, "waves"), waves_step)
         start, reference, remaining = particles, porosity_file, storm - elapsed
 
         def dem_step(folder: Path) -> dict[str, object]:
             kinematics = layout.kinematics(variant, stage)
-            if not adaptive:
-                return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress)
-            return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress, duration=remaining,
-                        check=mound_check(stage_case, kappa, reference, start, folder))
+            with budget.hold(liggghts):
+                if not adaptive:
+                    return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress)
+                return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress, duration=remaining,
+                            check=mound_check(stage_case, kappa, reference, start, folder))
 
         dem = run.step(layout.stage(variant, stage, "dem"), dem_step, resumable=True)
         elapsed += int(run.record(layout.stage(variant, stage, "dem"))["steps"]) * case.dem_timestep
@@ -206,12 +239,53 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True) ->
 def run_case(case_path: Path, out: Path, variants: tuple[Variant, ...] | None = None,
              force: bool = False, show_progress: bool = True) -> tuple[RunFolder, list[StageOutputs]]:
     """``vofdem run``: every stage of every variant of the case, resumable in ``out``, under its lock."""
-    outputs: list[StageOutputs] = []
     with RunFolder.open(out, case_path, force=force) as run:
-        for variant in variants or variants_of(run.case):
-            outputs += list(run_variant(run, variant, show_progress))
+        chains = variants or variants_of(run.case)
+        if run.case.resources.side_by_side and len(chains) == 2:
+            outputs = _side_by_side(run, chains)
+        else:
+            outputs = [stage for variant in chains for stage in run_variant(run, variant, show_progress)]
         write_report(run)
     return run, outputs
+
+
+def _side_by_side(run: RunFolder, chains: tuple[Variant, ...]) -> list[StageOutputs]:
+    """``resources.side_by_side``: the variants' chains at once, one thread each (a thread only waits on
+    its solver processes), their solver steps sharing the run's :class:`CoreBudget`: a step starts when
+    its ranks are free. A chain that shares the other's steps (``monte_carlo.shared_mound``) starts when
+    they are complete. A failing chain stops neither the other nor what it has computed: its error is
+    raised once both have ended. No progress bars (two cannot share the terminal): a line per stage.
+    """
+    shared = run.case.monte_carlo.shared_mound
+    budget = CoreBudget(run.case.resources.core_budget)
+    ended = {variant: threading.Event() for variant in chains}
+    results: dict[Variant, list[StageOutputs] | BaseException] = {}
+
+    def chain(variant: Variant) -> None:
+        try:
+            if shared and variant != SHARED_FROM:
+                needed = (run.layout.mound(SHARED_FROM), run.layout.stage(SHARED_FROM, 1, "waves"))
+                while not all(run.done(name) for name in needed) and not ended[SHARED_FROM].wait(1.0):
+                    pass
+            stages = []
+            for stage in run_variant(run, variant, show_progress=False, budget=budget):
+                console.print(f"{variant} coefficients: stage {stage.stage} done", highlight=False)
+                stages.append(stage)
+            results[variant] = stages
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+            results[variant] = exc
+        finally:
+            ended[variant].set()
+
+    threads = [threading.Thread(target=chain, args=(v,), name=f"vofdem-{v}", daemon=True) for v in chains]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for variant in chains:
+        if isinstance(results[variant], BaseException):
+            raise results[variant]
+    return [stage for variant in chains for stage in results[variant]]
 
 
 def write_report(run: RunFolder, replace: bool = False) -> Path:

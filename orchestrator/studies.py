@@ -257,6 +257,8 @@ def _capped_ranks(case: dict[str, Any], cores: int) -> None:
     for key in ("openfoam_ranks", "liggghts_ranks"):
         if isinstance(resources.get(key, 1), int):  # anything else: the case model names the error
             resources[key] = min(resources.get(key, 1), cores)
+    if resources.get("side_by_side") is True:
+        resources["cores"] = cores  # the two variants share the worker's cores, not the machine's
 
 
 def base_case(study: Study, study_file: Path | None) -> dict[str, Any]:

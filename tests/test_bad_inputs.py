@@ -146,6 +146,9 @@ BAD: list[tuple[str, dict, tuple[str, ...]]] = [
     ("ranks-beyond-cores", {"resources.openfoam_ranks": 64}, ("openfoam_ranks = 64 is more than the",)),
     ("ranks-zero", {"resources.liggghts_ranks": 0}, ("resources.liggghts_ranks = 0",)),
     ("ranks-string", {"resources.openfoam_ranks": "2"}, ("resources.openfoam_ranks = '2'",)),
+    ("ranks-beyond-run-cores", {"resources.cores": 1, "resources.openfoam_ranks": 2},
+     ("openfoam_ranks = 2 is more than resources.cores = 1",)),
+    ("cores-beyond-machine", {"resources.cores": 4096}, ("resources.cores = 4096",)),
     ("memory-limit-zero", {"resources.memory_limit": 0.0}, ("resources.memory_limit = 0.0",)),
     ("memory-limit-low", {"resources.memory_limit": 0.001}, ("estimated memory", "resources.memory_limit = 0.001")),
 ]

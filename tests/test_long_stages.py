@@ -169,3 +169,15 @@ def test_shared_mound_runs_one_mound_build_and_one_first_wave_run_for_both_varia
     a, b = (ParticleState.load(out / v / "stage-1/dem/final.npz") for v in ("constant", "random"))
     assert not np.array_equal(a.x, b.x), "the variants' contacts made no difference"
     assert "random" in (out / "report" / "metrics.json").read_text()
+
+    # The same case with the variants side by side: the random chain waits for the steps it shares, and
+    # the order the two chains' steps run in changes nothing they compute.
+    data["resources"]["side_by_side"] = True
+    (tmp_path / "side").mkdir()
+    beside = tmp_path / "beside"
+    text = finish(vofdem_run(write_case(tmp_path / "side", data), beside))
+    assert "random coefficients: stage 1 done" in text and "constant coefficients: stage 1 done" in text
+    assert json.loads((beside / "journal.json").read_text()).keys() == json.loads((out / "journal.json").read_text()).keys()
+    for variant in ("constant", "random"):
+        alone, together = (ParticleState.load(root / variant / "stage-1/dem/final.npz") for root in (out, beside))
+        assert np.array_equal(alone.x, together.x) and np.array_equal(alone.v, together.v), variant

@@ -290,3 +290,14 @@ def test_other_changes_are_refused_even_with_added_stages(tmp_path: Path, case_f
     _edit(case_file, *changes)
     with pytest.raises(RunFolderError, match=refusal):
         RunFolder.open(tmp_path / "run", case_file)
+
+
+def test_scheduling_keys_resume_the_run_and_ranks_do_not(tmp_path: Path, case_file: Path) -> None:
+    """side_by_side and cores decide when steps run, not what they compute; ranks change the results."""
+    RunFolder.open(tmp_path / "run", case_file).close()
+    _edit(case_file, ("\n[resources]", "\n[resources]\nside_by_side = true\ncores = 2"))
+    with RunFolder.open(tmp_path / "run", case_file) as run:
+        assert run.case.resources.side_by_side and run.case.resources.cores == 2
+    _edit(case_file, ("\n[resources]", "\n[resources]\nliggghts_ranks = 2"))
+    with pytest.raises(RunFolderError, match="resources.liggghts_ranks: 1 -> 2"):
+        RunFolder.open(tmp_path / "run", case_file)
