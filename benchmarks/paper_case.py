@@ -51,7 +51,7 @@ def main() -> None:
             journal = run.journal
     seconds: dict[str, float] = defaultdict(float)
     for name, record in journal.items():
-        seconds[step_kind(name)] += float(record["seconds"])
+        seconds[step_kind(name)] += float(record["seconds"]) - float(record.get("waited", 0))
     total = sum(seconds.values())
     for kind, s in sorted(seconds.items(), key=lambda item: -item[1]):
         print(f"{kind:15s} {s / 60:7.2f} min  {s / total:6.1%}")

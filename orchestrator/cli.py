@@ -182,7 +182,7 @@ def _print_summary(result: Run) -> None:
         table.add_row(row["variant"], row["stage"].removeprefix("stage "),
                       *("–" if row.get(key) is None or row[key] != row[key] else f"{row[key]:.4g}" for key in SUMMARY))
     console.print(table)
-    seconds = sum(r["seconds"] for r in result.journal.values())
+    seconds = sum(r["seconds"] - r.get("waited", 0) for r in result.journal.values())
     console.print(f"computing time of all steps: {seconds / 60:.1f} min; "
                   f"report: {result.layout.report / 'report.html'}")
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import os
 import shutil
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -64,12 +65,14 @@ class CoreBudget:
         self._changed = threading.Condition()
 
     @contextmanager
-    def hold(self, ranks: int) -> Iterator[None]:
+    def hold(self, ranks: int) -> Iterator[float]:
+        """Hold ``ranks`` cores, waiting until they are free; gives the seconds it waited."""
+        start = time.perf_counter()
         with self._changed:
             self._changed.wait_for(lambda: self._free >= ranks)
             self._free -= ranks
         try:
-            yield
+            yield round(time.perf_counter() - start, 3)
         finally:
             with self._changed:
                 self._free += ranks
@@ -170,12 +173,12 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
                         f"variant's mound and stage-1 wave run; run the {SHARED_FROM} variant first")
 
     def mound_step(folder: Path) -> dict[str, float | str | bool | list[str]]:
-        with budget.hold(liggghts):
+        with budget.hold(liggghts) as waited:
             if shared:
                 final, report = share_mound(case, layout.incipient(SHARED_FROM), folder)
             else:
                 final, report = build_mound(case, folder)
-        return {"particles": str(final.relative_to(folder)), "crest_error": report.crest_error,
+        return {"waited": waited, "particles": str(final.relative_to(folder)), "crest_error": report.crest_error,
                 "lost": report.lost, "within_design": report.within_design, "design_misses": report.design_misses(),
                 **({"shared_with": layout.mound(SHARED_FROM)} if shared else {})}
 
@@ -213,19 +216,20 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
                                                     RunLayout.KINEMATICS))
         else:
             def waves_step(folder: Path) -> dict[str, float | str]:
-                with budget.hold(openfoam):
-                    return _waves(stage_case, porosity, folder)
+                with budget.hold(openfoam) as waited:
+                    return {"waited": waited, **_waves(stage_case, porosity, folder)}
 
             waves = run.step(layout.stage(variant, stage, "waves"), waves_step)
         start, reference, remaining = particles, porosity_file, storm - elapsed
 
         def dem_step(folder: Path) -> dict[str, object]:
             kinematics = layout.kinematics(variant, stage)
-            with budget.hold(liggghts):
+            with budget.hold(liggghts) as waited:
                 if not adaptive:
-                    return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress)
-                return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress, duration=remaining,
-                            check=mound_check(stage_case, kappa, reference, start, folder))
+                    return {"waited": waited, **_dem(stage_case, kinematics, start, stage - 1, folder, show_progress)}
+                return {"waited": waited, **_dem(stage_case, kinematics, start, stage - 1, folder, show_progress,
+                                                 duration=remaining,
+                                                 check=mound_check(stage_case, kappa, reference, start, folder))}
 
         dem = run.step(layout.stage(variant, stage, "dem"), dem_step, resumable=True)
         elapsed += int(run.record(layout.stage(variant, stage, "dem"))["steps"]) * case.dem_timestep
