@@ -364,7 +364,8 @@ def settle(case: Case, state: ParticleState, classes: dict[str, np.ndarray], fol
     return run_job(job, folder, ranks=case.resources.liggghts_ranks, label=label, show_progress=show_progress)
 
 
-def build_mound(case: Case, run_dir: Path, attempts: int = BUILD_ATTEMPTS) -> tuple[Path, MoundReport]:
+def build_mound(case: Case, run_dir: Path, attempts: int = BUILD_ATTEMPTS,
+                show_progress: bool = True) -> tuple[Path, MoundReport]:
     """Build the incipient mound of ``case`` in ``run_dir``.
 
     A mound a few stones high stands or loses its shape by single stones: one that rolls to the toe, or
@@ -387,7 +388,7 @@ def build_mound(case: Case, run_dir: Path, attempts: int = BUILD_ATTEMPTS) -> tu
     wall0 = time.perf_counter()
     tried: list[tuple[Path, MoundReport, int]] = []
     for attempt in range(1, attempts + 1):
-        tried.append(_place(case, run_dir if attempt == 1 else run_dir / f"attempt-{attempt}", attempt))
+        tried.append(_place(case, run_dir if attempt == 1 else run_dir / f"attempt-{attempt}", attempt, show_progress))
         # Stones too few to fill the design: no other order of them does.
         if tried[-1][1].within_design or not tried[-1][1].fills_design:
             break
@@ -399,7 +400,7 @@ def build_mound(case: Case, run_dir: Path, attempts: int = BUILD_ATTEMPTS) -> tu
     return final, report
 
 
-def _place(case: Case, folder: Path, attempt: int) -> tuple[Path, MoundReport, int]:
+def _place(case: Case, folder: Path, attempt: int, show_progress: bool) -> tuple[Path, MoundReport, int]:
     """One placement (steps 1-5 of the module docstring) in ``folder``: the mound's ``final.npz``, its
     report and how many particles its contact classes were drawn for."""
     mound = case.mound
@@ -411,12 +412,13 @@ def _place(case: Case, folder: Path, attempt: int) -> tuple[Path, MoundReport, i
     placing = case.model_copy(update={"contact": case.contact.model_copy(update={"rolling_friction": 0.0})})
     smooth = {**classes, "class_friction_angle": np.full_like(classes["class_friction_angle"], PLACING_FRICTION)}
     which = "" if attempt == 1 else f" (attempt {attempt})"
-    drop = settle(placing, state, smooth, folder / "drop", f"mound: free fall into the formwork{which}")
+    drop = settle(placing, state, smooth, folder / "drop", f"mound: free fall into the formwork{which}", show_progress)
     dropped = ParticleState.load(drop.final_state)
     shaped = trim(dropped, mound, fixed_kept=mound.bed_count)
     # The outline as placed, before the formwork goes (the bed and the stones are what is measured).
     placed_crest, placed_off, placed_on = measure(shaped, mound)
-    final = settle(case, shaped, classes, folder / "shaped", f"mound: settling without the formwork{which}")
+    final = settle(case, shaped, classes, folder / "shaped", f"mound: settling without the formwork{which}",
+                   show_progress)
     formwork_count = state.fixed_count - mound.bed_count
     report = _report(case, final, stones_placed=int(np.count_nonzero(state.flag == FLAG_MOUND)),
                      stones_trimmed=(dropped.count - formwork_count) - shaped.count,
@@ -426,7 +428,7 @@ def _place(case: Case, folder: Path, attempt: int) -> tuple[Path, MoundReport, i
     return folder / "shaped" / "final.npz", report, state.count
 
 
-def share_mound(case: Case, source: Path, run_dir: Path) -> tuple[Path, MoundReport]:
+def share_mound(case: Case, source: Path, run_dir: Path, show_progress: bool = True) -> tuple[Path, MoundReport]:
     """The incipient mound ``source`` (a ``final.npz`` built for another variant of the case) with ``case``'s
     own contact classes (the random coefficients drawn for its particles), settled under them in ``run_dir``.
 
@@ -441,7 +443,8 @@ def share_mound(case: Case, source: Path, run_dir: Path) -> tuple[Path, MoundRep
     classes = {"class_stiffness": drawn.class_stiffness, "class_friction_angle": drawn.class_friction_angle}
     state = replace(built, v=np.zeros_like(built.v), omega=np.zeros_like(built.omega),
                     type=(drawn.klass + 1).astype(np.int32), t=0.0)
-    final = settle(case, state, classes, run_dir / "shaped", "mound: the shared mound under its own contacts")
+    final = settle(case, state, classes, run_dir / "shaped", "mound: the shared mound under its own contacts",
+                   show_progress)
     stones = int(np.count_nonzero(state.flag == FLAG_MOUND))
     report = _report(case, final, stones_placed=stones, stones_trimmed=0, formwork_particles=0, lost=0,
                      settle_seconds=time.perf_counter() - wall0, settled=True, placed_crest_height=math.nan,

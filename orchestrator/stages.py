@@ -107,9 +107,9 @@ def porosity_from_particles(case: Case, particles: Path, folder: Path, kappa: fl
     return {"mean_porosity": field.mean_porosity, "kappa": field.kappa}
 
 
-def _waves(case: Case, porosity: np.ndarray, folder: Path) -> dict[str, float | str]:
+def _waves(case: Case, porosity: np.ndarray, folder: Path, show_progress: bool = True) -> dict[str, float | str]:
     info = write_wave_case(case, folder / "openfoam", porosity)
-    run_wave_case(folder / "openfoam", ranks=case.resources.openfoam_ranks)
+    run_wave_case(folder / "openfoam", ranks=case.resources.openfoam_ranks, progress=show_progress)
     kin = export_kinematics(folder / "openfoam", case, folder / RunLayout.KINEMATICS)
     if kin.drift > CONTINUITY_WARNING:
         console.print(f"[yellow]warning:[/] over the averaged wave periods the flow over the mound still changed by "
@@ -175,9 +175,9 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
     def mound_step(folder: Path) -> dict[str, float | str | bool | list[str]]:
         with budget.hold(liggghts) as waited:
             if shared:
-                final, report = share_mound(case, layout.incipient(SHARED_FROM), folder)
+                final, report = share_mound(case, layout.incipient(SHARED_FROM), folder, show_progress=show_progress)
             else:
-                final, report = build_mound(case, folder)
+                final, report = build_mound(case, folder, show_progress=show_progress)
         return {"waited": waited, "particles": str(final.relative_to(folder)), "crest_error": report.crest_error,
                 "lost": report.lost, "within_design": report.within_design, "design_misses": report.design_misses(),
                 **({"shared_with": layout.mound(SHARED_FROM)} if shared else {})}
@@ -217,7 +217,7 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
         else:
             def waves_step(folder: Path) -> dict[str, float | str]:
                 with budget.hold(openfoam) as waited:
-                    return {"waited": waited, **_waves(stage_case, porosity, folder)}
+                    return {"waited": waited, **_waves(stage_case, porosity, folder, show_progress)}
 
             waves = run.step(layout.stage(variant, stage, "waves"), waves_step)
         start, reference, remaining = particles, porosity_file, storm - elapsed
@@ -258,7 +258,7 @@ def _side_by_side(run: RunFolder, chains: tuple[Variant, ...]) -> list[StageOutp
     its solver processes), their solver steps sharing the run's :class:`CoreBudget`: a step starts when
     its ranks are free. A chain that shares the other's steps (``monte_carlo.shared_mound``) starts when
     they are complete. A failing chain stops neither the other nor what it has computed: its error is
-    raised once both have ended. No progress bars (two cannot share the terminal): a line per stage.
+    raised once both have ended. No progress bars (two would interleave): a line per stage.
     """
     shared = run.case.monte_carlo.shared_mound
     budget = CoreBudget(run.case.resources.core_budget)
