@@ -19,7 +19,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from orchestrator.config import load_case
-from orchestrator.runfolder import RunFolder
+from orchestrator.runfolder import RunFolder, computing_seconds
 from orchestrator.shipped import shipped
 from orchestrator.stages import run_case
 
@@ -51,7 +51,7 @@ def main() -> None:
             journal = run.journal
     seconds: dict[str, float] = defaultdict(float)
     for name, record in journal.items():
-        seconds[step_kind(name)] += float(record["seconds"]) - float(record.get("waited", 0))
+        seconds[step_kind(name)] += computing_seconds(record)
     total = sum(seconds.values())
     for kind, s in sorted(seconds.items(), key=lambda item: -item[1]):
         print(f"{kind:15s} {s / 60:7.2f} min  {s / total:6.1%}")

@@ -27,7 +27,7 @@ from rich.table import Table
 from orchestrator.api import Run
 from orchestrator.config import Case, CaseError
 from orchestrator.environment import SolverError
-from orchestrator.runfolder import RunLayout
+from orchestrator.runfolder import RunLayout, computing_seconds
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Staged VOF-DEM analysis of submerged rubble mounds (OpenFOAM + LIGGGHTS).")
@@ -182,7 +182,7 @@ def _print_summary(result: Run) -> None:
         table.add_row(row["variant"], row["stage"].removeprefix("stage "),
                       *("–" if row.get(key) is None or row[key] != row[key] else f"{row[key]:.4g}" for key in SUMMARY))
     console.print(table)
-    seconds = sum(r["seconds"] - r.get("waited", 0) for r in result.journal.values())
+    seconds = sum(computing_seconds(r) for r in result.journal.values())
     console.print(f"computing time of all steps: {seconds / 60:.1f} min; "
                   f"report: {result.layout.report / 'report.html'}")
 

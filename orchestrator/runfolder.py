@@ -269,15 +269,25 @@ def recorded_case(root: Path) -> tuple[dict[str, Any], Case | None]:
     return case.model_dump(mode="json"), case
 
 
-SCHEDULING = ("resources.side_by_side:", "resources.cores:")
-"""Case keys that decide when steps run, not what they compute: changing them resumes a run folder."""
+SCHEDULING = ("side_by_side", "cores")
+"""``[resources]`` keys that decide when steps run, not what they compute: changing them resumes a run folder."""
+
+
+def _computed_inputs(inputs: dict[str, Any]) -> dict[str, Any]:
+    resources = {k: v for k, v in inputs.get("resources", {}).items() if k not in SCHEDULING}
+    return {**inputs, "resources": resources}
+
+
+def computing_seconds(record: dict[str, Any]) -> float:
+    """A step's own computing time: its wall time less what it waited for cores (side by side)."""
+    return float(record["seconds"]) - float(record.get("waited", 0))
 
 
 def compare(root: Path, case: Case) -> tuple[list[str], int | None]:
     """How ``case`` differs from the case the started run folder ``root`` was made from: (the changed
     inputs, None), or ([], N) when it only adds stages to the folder's N (([], None): the same case)."""
     inputs, previous = recorded_case(root)
-    changed = [c for c in _differences(inputs, case.model_dump(mode="json")) if not c.startswith(SCHEDULING)]
+    changed = _differences(_computed_inputs(inputs), _computed_inputs(case.model_dump(mode="json")))
     if changed and previous is not None and extends(previous, case):
         return [], previous.stages.count
     return changed, None

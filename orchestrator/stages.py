@@ -27,10 +27,11 @@ import os
 import shutil
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rich.console import Console
@@ -63,6 +64,13 @@ class CoreBudget:
     def __init__(self, cores: int) -> None:
         self._free = cores
         self._changed = threading.Condition()
+
+    def step(self, ranks: int, work: Callable[[Path], dict[str, Any]]) -> Callable[[Path], dict[str, Any]]:
+        """``work`` as a run-folder step that first holds ``ranks`` cores; its figures add ``waited``."""
+        def held(folder: Path) -> dict[str, Any]:
+            with self.hold(ranks) as waited:
+                return {"waited": waited, **work(folder)}
+        return held
 
     @contextmanager
     def hold(self, ranks: int) -> Iterator[float]:
@@ -172,17 +180,16 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
         raise CaseError(f"monte_carlo.shared_mound = true: the random variant starts from the {SHARED_FROM} "
                         f"variant's mound and stage-1 wave run; run the {SHARED_FROM} variant first")
 
-    def mound_step(folder: Path) -> dict[str, float | str | bool | list[str]]:
-        with budget.hold(liggghts) as waited:
-            if shared:
-                final, report = share_mound(case, layout.incipient(SHARED_FROM), folder, show_progress=show_progress)
-            else:
-                final, report = build_mound(case, folder, show_progress=show_progress)
-        return {"waited": waited, "particles": str(final.relative_to(folder)), "crest_error": report.crest_error,
+    def mound_step(folder: Path) -> dict[str, Any]:
+        if shared:
+            final, report = share_mound(case, layout.incipient(SHARED_FROM), folder, show_progress=show_progress)
+        else:
+            final, report = build_mound(case, folder, show_progress=show_progress)
+        return {"particles": str(final.relative_to(folder)), "crest_error": report.crest_error,
                 "lost": report.lost, "within_design": report.within_design, "design_misses": report.design_misses(),
                 **({"shared_with": layout.mound(SHARED_FROM)} if shared else {})}
 
-    run.step(layout.mound(variant), mound_step)
+    run.step(layout.mound(variant), budget.step(liggghts, mound_step))
     misses = run.record(layout.mound(variant)).get("design_misses", [])
     if misses:
         console.print(f"[bold yellow]warning:[/] the {variant} incipient mound misses its design: "
@@ -215,23 +222,18 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
                              lambda folder: _shared(run, layout.stage(SHARED_FROM, 1, "waves"), folder,
                                                     RunLayout.KINEMATICS))
         else:
-            def waves_step(folder: Path) -> dict[str, float | str]:
-                with budget.hold(openfoam) as waited:
-                    return {"waited": waited, **_waves(stage_case, porosity, folder, show_progress)}
-
-            waves = run.step(layout.stage(variant, stage, "waves"), waves_step)
+            waves = run.step(layout.stage(variant, stage, "waves"),
+                             budget.step(openfoam, lambda folder: _waves(stage_case, porosity, folder, show_progress)))
         start, reference, remaining = particles, porosity_file, storm - elapsed
 
         def dem_step(folder: Path) -> dict[str, object]:
             kinematics = layout.kinematics(variant, stage)
-            with budget.hold(liggghts) as waited:
-                if not adaptive:
-                    return {"waited": waited, **_dem(stage_case, kinematics, start, stage - 1, folder, show_progress)}
-                return {"waited": waited, **_dem(stage_case, kinematics, start, stage - 1, folder, show_progress,
-                                                 duration=remaining,
-                                                 check=mound_check(stage_case, kappa, reference, start, folder))}
+            if not adaptive:
+                return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress)
+            return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress, duration=remaining,
+                        check=mound_check(stage_case, kappa, reference, start, folder))
 
-        dem = run.step(layout.stage(variant, stage, "dem"), dem_step, resumable=True)
+        dem = run.step(layout.stage(variant, stage, "dem"), budget.step(liggghts, dem_step), resumable=True)
         elapsed += int(run.record(layout.stage(variant, stage, "dem"))["steps"]) * case.dem_timestep
         particles = layout.final_state(variant, stage)
         porosity_dir = run.step(layout.stage(variant, stage, "porosity"),
@@ -262,14 +264,14 @@ def _side_by_side(run: RunFolder, chains: tuple[Variant, ...]) -> list[StageOutp
     """
     shared = run.case.monte_carlo.shared_mound
     budget = CoreBudget(run.case.resources.core_budget)
-    ended = {variant: threading.Event() for variant in chains}
+    source_ended = threading.Event()
     results: dict[Variant, list[StageOutputs] | BaseException] = {}
 
     def chain(variant: Variant) -> None:
         try:
             if shared and variant != SHARED_FROM:
                 needed = (run.layout.mound(SHARED_FROM), run.layout.stage(SHARED_FROM, 1, "waves"))
-                while not all(run.done(name) for name in needed) and not ended[SHARED_FROM].wait(1.0):
+                while not all(run.done(name) for name in needed) and not source_ended.wait(1.0):
                     pass
             stages = []
             for stage in run_variant(run, variant, show_progress=False, budget=budget):
@@ -279,7 +281,8 @@ def _side_by_side(run: RunFolder, chains: tuple[Variant, ...]) -> list[StageOutp
         except BaseException as exc:  # noqa: BLE001 - handed to the main thread
             results[variant] = exc
         finally:
-            ended[variant].set()
+            if variant == SHARED_FROM:
+                source_ended.set()
 
     threads = [threading.Thread(target=chain, args=(v,), name=f"vofdem-{v}", daemon=True) for v in chains]
     for thread in threads:

@@ -70,6 +70,7 @@ MEMBERS = "members"
 MEMBER_CASES = "cases"
 TABLE, PARQUET, UNITS, STATS = "study.csv", "study.parquet", "study.units.json", "study-stats.csv"
 BAND = (0.05, 0.95)
+"""The ensemble band: 5 and 95 % quantiles."""
 
 QUIET_WORKERS = {
     "distributed.worker.profile.enabled": False,
@@ -82,7 +83,6 @@ QUIET_WORKERS = {
 worker's threads every 10 ms (the profiler) and wake its event loop every 20 ms (the tick watchdog):
 measured here, two idle workers of a LocalCluster took 4.0 CPU-seconds in 20 s with the defaults (a
 fifth of a core, taken from the members' solvers), 0.39 s with these."""
-"""The ensemble band: 5 and 95 % quantiles."""
 
 
 class StudyError(CaseError):
