@@ -109,6 +109,8 @@ THEORY_RANGES: dict[str, TheoryRange] = {
     "cnoidal": TheoryRange(URSELL_CNOIDAL, math.inf, math.inf, KH_LONG_WAVE,
                            "KdV long waves, L >= 5 h, elliptic parameter m >= 0.5"),
 }
+IRREGULAR_THEORY = "irregularMultiDirectional"
+"""waveModels' generator of a sum of linear components (OpenFOAM v1912)."""
 AUTO_ORDER = ("StokesI", "cnoidal", "StokesII", "StokesV")
 """``auto`` takes the first theory of this list whose range holds. Cnoidal before the Stokes
 theories: on the paper's wave in the empty flume (Ur = 17.6, kh = 0.86, where StokesII and StokesV
@@ -137,7 +139,12 @@ def wave_regime(height: float, period: float, depth: float) -> WaveRegime:
 
 
 def select_theory(waves: Waves, depth: float) -> str:
-    """The waveModels theory for ``waves`` in water of ``depth``; refuses a hand-set theory out of range."""
+    """The waveModels theory for ``waves`` in water of ``depth``; refuses a hand-set theory out of range.
+
+    A jonswap sea is the linear sum of its components: waveModels' ``irregularMultiDirectional``.
+    """
+    if waves.spectrum == "jonswap":
+        return IRREGULAR_THEORY
     regime = wave_regime(waves.height, waves.period, depth)
     state = f"Ur = {regime.ursell:.3g}, kh = {regime.kh:.3g}, ka = {regime.ka:.3g}"
     if waves.theory != "auto":
@@ -371,9 +378,19 @@ def _set_physics(case: Case, case_dir: Path, theory: str) -> None:
     gravity["value"] = [0.0, 0.0, -physics.GRAVITY]
     inlet = FoamFile(case_dir / "constant" / "waveProperties")["inlet"]
     inlet["waveModel"] = theory
-    inlet["waveHeight"] = waves.height
-    inlet["wavePeriod"] = waves.period
     inlet["rampTime"] = waves.ramp_time
+    if theory == IRREGULAR_THEORY:
+        # one direction (along the flume); v1912 reads each as a list of lists, one per direction
+        heights, periods, phases = waves.components()
+        for key in ("waveHeight", "wavePeriod"):
+            del inlet[key]
+        inlet["waveHeights"] = [heights.tolist()]
+        inlet["wavePeriods"] = [periods.tolist()]
+        inlet["wavePhases"] = [phases.tolist()]
+        inlet["waveDirs"] = [[0.0] * heights.size]
+    else:
+        inlet["waveHeight"] = waves.height
+        inlet["wavePeriod"] = waves.period
 
 
 def _set_control(case: Case, case_dir: Path, sampling: ExportGrid) -> None:

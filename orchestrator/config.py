@@ -14,6 +14,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from orchestrator import physics
@@ -110,13 +111,72 @@ Period = Annotated[float, Field(gt=0, le=100)]
 RampTime = Annotated[float, Field(ge=0, le=1000)]
 
 
-class Waves(Section):
-    """Regular waves generated at the inlet (x = 0)."""
+RecordLength = Annotated[float, Field(gt=0, le=3600)]
 
-    height: Positive = Field(description="wave height H")
-    period: Period = Field(description="wave period T")
+
+class Waves(Section):
+    """Waves generated at the inlet (x = 0): regular, or an irregular sea of a JONSWAP spectrum.
+
+    With ``spectrum = "jonswap"`` ``height`` is the significant height H_m0 and ``period`` the peak period
+    T_p; the sea is the linear sum of the components of :func:`orchestrator.physics.jonswap_components`,
+    all periodic in ``record_length``, so that the record the DEM repeats is one whole irregular sea.
+    """
+
+    height: Positive = Field(description="wave height H (H_m0 of a spectrum)")
+    period: Period = Field(description="wave period T (T_p of a spectrum)")
     theory: WaveTheory = "auto"
     ramp_time: RampTime = 2.0
+    spectrum: Literal["regular", "jonswap"] = "regular"
+    record_length: RecordLength | None = Field(
+        None, description="jonswap: the sea's repeat period T_R (components at multiples of 1 / T_R)")
+    peak_enhancement: Annotated[float, Field(ge=1, le=10)] = Field(3.3, description="jonswap: gamma")
+    phase_seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = Field(1, description="jonswap: the components' phases")
+
+    @model_validator(mode="after")
+    def _spectrum_complete(self) -> Waves:
+        if self.spectrum == "jonswap":
+            if self.record_length is None:
+                raise ValueError("waves.spectrum = 'jonswap' needs waves.record_length (s), the repeat period of the "
+                                 f"sea: > {2 * self.period:g} s, e.g. {20 * self.period:g} s for ~20 waves per record")
+            if self.theory != "auto":
+                raise ValueError(f"waves.theory = {self.theory!r}: a jonswap sea is a linear sum of components "
+                                 "(irregularMultiDirectional); leave waves.theory = 'auto'")
+            self.components()  # refuses a record too short for the spectrum's band
+        return self
+
+    def components(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(H_j, T_j, phi_j) of the sea (one regular component for ``spectrum = "regular"``)."""
+        if self.spectrum == "regular":
+            return (np.array([self.height]), np.array([self.period]), np.zeros(1))
+        assert self.record_length is not None
+        try:
+            return physics.jonswap_components(self.height, self.period, self.record_length, self.peak_enhancement,
+                                              self.phase_seed)
+        except ValueError as exc:
+            raise ValueError(f"waves.record_length = {self.record_length} s: {exc}") from None
+
+    @property
+    def record_period(self) -> float:
+        """What the exported record must span whole: T (regular waves), T_R (a spectrum)."""
+        if self.spectrum == "regular":
+            return self.period
+        assert self.record_length is not None
+        return self.record_length
+
+    @property
+    def mean_period(self) -> float:
+        """The period by which waves are counted: T, or T_m02 of a spectrum."""
+        return physics.mean_period(*self.components()[:2])
+
+    @property
+    def arrival_period(self) -> float:
+        """The period whose group velocity brings the wave train's last energy: T, or a spectrum's shortest."""
+        return float(self.components()[1].min())
+
+    @property
+    def record_waves(self) -> int:
+        """Whole records of full waves a wave run holds by default (RECORD_PERIODS periods; one sea)."""
+        return RECORD_PERIODS if self.spectrum == "regular" else 1
 
 
 class StageWaves(Section):
@@ -403,15 +463,15 @@ class Case(Section):
             return self.stages.wave_duration
         longest = max(self.stage_durations)
         if self.stages.number_of_waves is not None:
-            return min(longest, self.full_waves_time + RECORD_PERIODS * self.waves.period)
+            return min(longest, self.full_waves_time + self.waves.record_waves * self.waves.record_period)
         return longest
 
     @property
     def stage_durations(self) -> tuple[float, ...]:
-        """DEM time of each stage (s): ``stages.duration``, or ``stages.number_of_waves`` wave periods."""
+        """DEM time of each stage (s): ``stages.duration``, or ``stages.number_of_waves`` (mean) wave periods."""
         if self.stages.duration is not None:
             return self.stages.lengths
-        return tuple(n * self.stage_waves(k).period for k, n in enumerate(self.stages.lengths))
+        return tuple(n * self.stage_waves(k).mean_period for k, n in enumerate(self.stages.lengths))
 
     @property
     def wave_frames(self) -> int:
@@ -462,14 +522,16 @@ class Case(Section):
     def _check_record(self) -> None:
         for stage in range(self.stages.count):
             seen, where = self.for_stage(stage), self._waves_key(stage)
-            needed = seen.full_waves_time + seen.waves.period
+            needed = seen.full_waves_time + seen.waves.record_period
             if self.wave_time < needed:
                 reach = "the mound" if self.mound is not None else "the flume's working length"
+                whole = (f"period T = {seen.waves.period} s" if seen.waves.spectrum == "regular" else
+                         f"sea of record_length T_R = {seen.waves.record_period} s")
                 raise ValueError(
                     f"stages.wave_duration = {self.wave_time:.4g} s is too short for {where}: full waves cover "
                     f"{reach} at t = {seen.full_waves_time:.4g} s (ramp {seen.waves.ramp_time} s + travel at the "
-                    f"group velocity), and the exported record needs at least one whole period T = "
-                    f"{seen.waves.period} s after it: wave_duration >= {needed:.4g} s"
+                    f"group velocity), and the exported record needs at least one whole {whole} after it: "
+                    f"wave_duration >= {needed:.4g} s"
                 )
 
     def _waves_key(self, stage: int) -> str:
@@ -491,12 +553,13 @@ class Case(Section):
         except ValueError as exc:
             raise ValueError(str(exc) if where == "waves" else f"{where}: {exc}") from None
         h = self.flume.depth
-        frames = wave.period / self.stages.export_interval
+        frames = wave.record_period / self.stages.export_interval
         if abs(frames - round(frames)) > 1e-6 * frames or round(frames) < 4:
+            key = "period" if wave.spectrum == "regular" else "record_length"
             raise ValueError(
-                f"stages.export_interval = {self.stages.export_interval} s must divide the wave period T = "
-                f"{wave.period} s ({where}.period) into a whole number (>= 4) of frames: the exported record is a "
-                "phase-averaged period"
+                f"stages.export_interval = {self.stages.export_interval} s must divide {where}.{key} = "
+                f"{wave.record_period} s into a whole number (>= 4) of frames: the exported record is a "
+                "whole number of those"
             )
         length = physics.wavelength(wave.period, h)
         limit = MICHE_FACTOR * math.tanh(2 * math.pi * h / length) * length
@@ -564,15 +627,16 @@ class Case(Section):
         """t_f = t_ramp + x_f / c_g: when the whole wave train has reached x_f at full height.
 
         The inlet reaches full height at the end of its ramp; that front travels at the group velocity
-        c_g (linear theory). x_f is the mound's onshore end (the whole mound then stands in full waves),
-        or the end of the flume's working length (before the sponge) without a mound. The exported
-        record (orchestrator.field_export) holds only whole periods after t_f.
+        c_g (linear theory; a spectrum's shortest component's). x_f is the mound's onshore end (the whole
+        mound then stands in full waves), or the end of the flume's working length (before the sponge)
+        without a mound. The exported record (orchestrator.field_export) holds only whole periods (a
+        spectrum's whole sea) after t_f.
         """
         if self.mound is not None:
             reach = self.mound.trapezoid.heel
         else:
             reach = self.flume.length - self.flume.sponge_length
-        return self.waves.ramp_time + reach / physics.group_velocity(self.waves.period, self.flume.depth)
+        return self.waves.ramp_time + reach / physics.group_velocity(self.waves.arrival_period, self.flume.depth)
 
     @property
     def max_stiffness(self) -> float:
@@ -617,6 +681,8 @@ class Case(Section):
         derived: dict[str, float | str] = {
             "wavelength": physics.wavelength(self.waves.period, self.flume.depth),
             "ursell": physics.ursell(self.waves.height, self.waves.period, self.flume.depth),
+            "mean_period": self.waves.mean_period,
+            "full_waves_time": self.full_waves_time,
         }
         if self.mound is not None:
             derived["mound_footprint"] = self.mound.trapezoid.footprint
@@ -686,7 +752,7 @@ def load_case(path: str | Path) -> Case:
 UNITS = {
     "flume.length": "m", "flume.height": "m", "flume.depth": "m", "flume.dx": "m", "flume.dz": "m",
     "flume.thickness": "m", "flume.sponge_length": "m",
-    "waves.height": "m", "waves.period": "s", "waves.ramp_time": "s",
+    "waves.height": "m", "waves.period": "s", "waves.ramp_time": "s", "waves.record_length": "s",
     "stages.waves.height": "m", "stages.waves.period": "s", "stages.waves.ramp_time": "s",
     "mound.toe": "m", "mound.height": "m", "mound.crest_width": "m", "mound.bed_radius": "m",
     "mound.density": "kg/m^3", "fluid.density": "kg/m^3", "fluid.viscosity": "m^2/s",

@@ -8,7 +8,7 @@ Public API
     :func:`orchestrator.case_writing.write_wave_case`), assemble the arrays of
     :mod:`orchestrator.kinematics` and save them to ``out_path`` (``.npz``). The record holds the
     phase average of the whole wave periods (:func:`record_window`, :func:`phase_average`; t[-1] - t[0] = T, the
-    DEM repeats it) of full waves over the whole mound (``Case.full_waves_time``), on the grid of :func:`orchestrator.case_writing.export_grid` (with a mound only
+    DEM repeats it; a spectrum's whole sea, T_R = ``waves.record_length``) of full waves over the whole mound (``Case.full_waves_time``), on the grid of :func:`orchestrator.case_writing.export_grid` (with a mound only
     around the mound); eta at the surface gauges (full alpha columns along the whole flume) over the whole run.
 ``record_window(t, period, full_time) -> (first, frames per period, periods)``
     The sampled frames the record is made of: whole periods of full waves (``Case.full_waves_time``).
@@ -183,10 +183,10 @@ def export_kinematics(case_dir: Path, case: Case, out_path: Path) -> Kinematics:
     U = _series(times, "U", xs, zs, 3)[..., [0, 2]]
     alpha = np.clip(_series(times, "alpha.water", xs, zs, 1)[..., 0], 0.0, 1.0)
     dUdt = time_derivative(U, t)
-    first, per_period, periods = record_window(t, case.waves.period, case.full_waves_time)
+    first, per_period, periods = record_window(t, case.waves.record_period, case.full_waves_time)
     U, dUdt, alpha = (phase_average(v, first, per_period, periods) for v in (U, dUdt, alpha))
     drift = record_continuity(U, alpha)
-    U, dUdt, alpha = remove_drift(U, dUdt, alpha, case.waves.period)
+    U, dUdt, alpha = remove_drift(U, dUdt, alpha, case.waves.record_period)
     # The gauges keep the whole run (arrival, ramp, every period): what a flume's wave gauges record.
     columns = _series([(tt, root / SURFACE_SET / folder.name) for tt, folder in all_times], "alpha.water", gx, gz, 1)
     kin = Kinematics(

@@ -29,6 +29,11 @@ H(x) = H_i (1 + K_r cos(2 k x + phi)) (to first order in K_r), so a least-square
 A + B cos 2kx + C sin 2kx over a stretch offshore of the mound gives the incident height H_i = A and
 the reflection coefficient K_r = sqrt(B^2 + C^2) / A; the transmission coefficient is
 K_t = mean H(x) over a stretch onshore of the mound / H_i.                                     (M4)
+An irregular sea (a spectrum, periodic in T_R) is separated frequency by frequency instead (Mansard &
+Funke 1980): the Fourier amplitude of the last whole T_R at each gauge, A_j(x) = a_I,j e^(-i k_j x) +
+a_R,j e^(i k_j x) fitted by least squares over the offshore stretch, H_m0,i = 4 sqrt(sum |a_I,j|^2 / 2),
+K_r = sqrt(sum |a_R,j|^2 / sum |a_I,j|^2), K_t = mean H_m0 (= 4 std eta) onshore / H_m0,i; N_s and N_s*
+then take H_m0,i and T_p, and N = (DEM time) / T_m02.                                          (M5)
 Particle states are :class:`orchestrator.dem_run.ParticleState` (x (N, 3), z in column 2).
 """
 
@@ -43,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator import physics
-from orchestrator.config import Mound
+from orchestrator.config import Mound, Waves
 from orchestrator.dem_run import FLAG_MOUND, ParticleState
 from orchestrator.forces import volume
 from orchestrator.geometry import REGIONS, Trapezoid
@@ -138,6 +143,14 @@ def standing_fit(x: np.ndarray, heights: np.ndarray, wavenumber: float) -> tuple
     return float(a), float(math.hypot(b, c) / a)
 
 
+def gauge_stretches(eta_x: np.ndarray, trapezoid: Trapezoid, length: float, end: float) -> tuple[np.ndarray, np.ndarray]:
+    """(offshore, onshore) gauge masks of eq. M4/M5: one wavelength ``length`` ending L / 4 before the toe; from L / 4
+    past the heel to ``end``, at most L long."""
+    off = (eta_x >= trapezoid.toe - 1.25 * length) & (eta_x <= trapezoid.toe - 0.25 * length)
+    on = (eta_x >= trapezoid.heel + 0.25 * length) & (eta_x <= min(trapezoid.heel + 1.25 * length, end))
+    return off, on
+
+
 def wave_coefficients(t: np.ndarray, eta_x: np.ndarray, eta: np.ndarray, period: float, depth: float,
                       trapezoid: Trapezoid, since: float, end: float, periods: int = 4) -> dict[str, float | None]:
     """Incident height H_i, K_r and K_t of eq. M4 from the gauges, over the last whole periods after ``since``.
@@ -151,15 +164,55 @@ def wave_coefficients(t: np.ndarray, eta_x: np.ndarray, eta: np.ndarray, period:
     if available < 1:
         return none
     k = 2 * math.pi / physics.wavelength(period, depth)
-    length = 2 * math.pi / k
     heights = gauge_heights(eta, t, period, min(periods, available))
-    off = (eta_x >= trapezoid.toe - 1.25 * length) & (eta_x <= trapezoid.toe - 0.25 * length)
-    on = (eta_x >= trapezoid.heel + 0.25 * length) & (eta_x <= min(trapezoid.heel + 1.25 * length, end))
+    off, on = gauge_stretches(eta_x, trapezoid, 2 * math.pi / k, end)
     if np.count_nonzero(off) < 3:
         return none
     incident, reflection = standing_fit(eta_x[off], heights[off], k)
     transmission = float(heights[on].mean() / incident) if np.count_nonzero(on) >= 3 else None
     return {"incident_height": incident, "reflection": reflection, "transmission": transmission}
+
+
+SPECTRAL_BAND = (0.5, 2.5)
+"""Frequencies f / f_p separated by eq. M5: the generated band (orchestrator.physics.JONSWAP_BAND) with room for
+the frequencies the flume's nonlinearity moves energy to."""
+
+
+def spectral_coefficients(t: np.ndarray, eta_x: np.ndarray, eta: np.ndarray, waves: Waves, depth: float,
+                          trapezoid: Trapezoid, since: float, end: float) -> dict[str, float | None]:
+    """H_m0,i, K_r and K_t of eq. M5 over the last whole T_R of an irregular sea after ``since`` (stretches as
+    :func:`wave_coefficients`, at the peak's wavelength)."""
+    none: dict[str, float | None] = {"incident_height": None, "reflection": None, "transmission": None}
+    record = waves.record_period
+    dt = float(t[1] - t[0])
+    n = int(round(record / dt))
+    if float(t[-1]) - since < record or n > t.size:
+        return none
+    off, on = gauge_stretches(eta_x, trapezoid, physics.wavelength(waves.period, depth), end)
+    if np.count_nonzero(off) < 3:
+        return none
+    window = eta[-n:] - eta[-n:].mean(axis=0)
+    amplitude = 2.0 * np.fft.rfft(window, axis=0) / n
+    f = np.fft.rfftfreq(n, dt)
+    fp = 1.0 / waves.period
+    incident = reflected = 0.0
+    for j in np.flatnonzero((f >= SPECTRAL_BAND[0] * fp) & (f <= SPECTRAL_BAND[1] * fp)):
+        k = 2 * math.pi / physics.wavelength(1.0 / f[j], depth)
+        basis = np.column_stack([np.exp(-1j * k * eta_x[off]), np.exp(1j * k * eta_x[off])])
+        (a_i, a_r), *_ = np.linalg.lstsq(basis, amplitude[j, off], rcond=None)
+        incident += abs(a_i) ** 2
+        reflected += abs(a_r) ** 2
+    h_i = 4.0 * math.sqrt(incident / 2)
+    transmission = float(4.0 * window[:, on].std(axis=0).mean() / h_i) if np.count_nonzero(on) >= 3 else None
+    return {"incident_height": h_i, "reflection": math.sqrt(reflected / incident), "transmission": transmission}
+
+
+def sea_coefficients(t: np.ndarray, eta_x: np.ndarray, eta: np.ndarray, waves: Waves, depth: float,
+                     trapezoid: Trapezoid, since: float, end: float) -> dict[str, float | None]:
+    """H_i, K_r, K_t of the gauges for ``waves``: eq. M4 for regular waves, eq. M5 for a spectrum."""
+    if waves.spectrum == "regular":
+        return wave_coefficients(t, eta_x, eta, waves.period, depth, trapezoid, since, end)
+    return spectral_coefficients(t, eta_x, eta, waves, depth, trapezoid, since, end)
 
 
 def nominal_diameter(radius: np.ndarray) -> float:

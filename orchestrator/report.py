@@ -32,7 +32,7 @@ from orchestrator.postprocessing import (
     stability_numbers,
     stage_metrics,
     state_profile,
-    wave_coefficients,
+    sea_coefficients,
     write_metrics,
 )
 from orchestrator.runfolder import RunLayout
@@ -220,12 +220,12 @@ class RunResults:
 
 
 def stage_waves(results: RunResults, variant: str, stage: int) -> dict[str, object]:
-    """The wave run of a stage: theory, incident height, K_r, K_t (eq. M4 of orchestrator.postprocessing)."""
+    """The wave run of a stage: theory, incident height, K_r, K_t (eq. M4/M5 of orchestrator.postprocessing)."""
     case, waves = results.case, results.case.stage_waves(stage - 1)
     t, eta_x, eta = results.gauges(variant, stage)
-    coefficients = wave_coefficients(t, eta_x, eta, waves.period, case.flume.depth,
-                                     case.mound.trapezoid, since=waves.ramp_time + waves.period,
-                                     end=case.flume.length - case.flume.sponge_length)
+    coefficients = sea_coefficients(t, eta_x, eta, waves, case.flume.depth, case.mound.trapezoid,
+                                    since=waves.ramp_time + waves.period,
+                                    end=case.flume.length - case.flume.sponge_length)
     return {"wave_theory": results.wave_theory(variant, stage), **coefficients}
 
 
@@ -249,7 +249,7 @@ def run_metrics(results: RunResults) -> list[dict[str, object]]:
                 row.update({f"{k}_increment": None for k in INCREMENTS})
             else:
                 step = stage_metrics(previous, state, trapezoid, x_grid, mean_porosity)
-                waves = state.t / case.stage_waves(stage - 1).period
+                waves = state.t / case.stage_waves(stage - 1).mean_period
                 waves_total += waves
                 row.update(dem_time=state.t, waves=waves, waves_cumulative=waves_total,
                            **stage_waves(results, variant, stage))
@@ -267,7 +267,7 @@ def rebuild_notes(results: RunResults) -> str:
         waves = 0.0
         for stage in results.stages(variant):
             record = results.layout.record(results.layout.stage(variant, stage, "dem"))
-            waves += record["steps"] * case.dem_timestep / case.waves.period
+            waves += record["steps"] * case.dem_timestep / case.waves.mean_period
             rebuild = record.get("rebuild")
             why = ("end of the storm" if rebuild is None else
                    f"{rebuild['criterion']} changed by {rebuild['value']:.3g} > {rebuild['tolerance']:.3g}"
@@ -293,7 +293,8 @@ def software_identity() -> dict[str, str]:
 
 
 def run_metadata(results: RunResults) -> dict[str, object]:
-    """What the rows share: software, the waves and their loading of the stones (eq. M3), the built mounds."""
+    """What the rows share: software, the waves (H and T; a spectrum's H_m0, T_p, T_m02 and record) and their
+    loading of the stones (eq. M3/M5), the built mounds."""
     case = results.case
     root = results.root
     versions = json.loads((root / "versions.json").read_text()) if (root / "versions.json").is_file() else {}
@@ -303,10 +304,12 @@ def run_metadata(results: RunResults) -> dict[str, object]:
         "case": case.name, "run_folder": str(root), **software_identity(),
         "openfoam": versions.get("openfoam", "unknown"), "liggghts": versions.get("liggghts", "unknown"),
         "wave_height": case.waves.height, "wave_period": case.waves.period, "depth": case.flume.depth,
-        "wave_theory": select_theory(case.waves, case.flume.depth), "dn50": results.dn50, **loading,
-        "seed": case.monte_carlo.seed,
+        "wave_theory": select_theory(case.waves, case.flume.depth), "wave_spectrum": case.waves.spectrum,
+        "mean_period": case.waves.mean_period, "record_period": case.waves.record_period, "dn50": results.dn50,
+        **loading, "seed": case.monte_carlo.seed,
         "design": {v: {k: results.mound_report(v).get(k) for k in DESIGN_KEYS} for v in results.variants},
-        "units": {"wave_height": "m", "wave_period": "s", "depth": "m", "dn50": "m", "stability_number": "-",
+        "units": {"wave_height": "m", "wave_period": "s", "mean_period": "s", "record_period": "s", "depth": "m",
+                  "dn50": "m", "stability_number": "-",
                   "stability_number_spectral": "-", "steepness_op": "-", "incident_height": "m",
                   "reflection": "-", "transmission": "-"},
     }  # fmt: skip

@@ -120,7 +120,8 @@ def _waves(case: Case, porosity: np.ndarray, folder: Path, show_progress: bool =
     run_wave_case(folder / "openfoam", ranks=case.resources.openfoam_ranks, progress=show_progress)
     kin = export_kinematics(folder / "openfoam", case, folder / RunLayout.KINEMATICS)
     if kin.drift > CONTINUITY_WARNING:
-        console.print(f"[yellow]warning:[/] over the averaged wave periods the flow over the mound still changed by "
+        span = "averaged wave periods" if case.waves.spectrum == "regular" else f"{case.waves.record_period:g} s sea"
+        console.print(f"[yellow]warning:[/] over the {span} the flow over the mound still changed by "
                       f"{kin.drift:.1%} of its largest speed (> {CONTINUITY_WARNING:.0%}; removed linearly from the "
                       "record): the waves are not yet steady, a longer stages.wave_duration helps")
     return {"theory": info.theory, "frames": int(kin.t.size), "record_start": float(kin.t[0]),
@@ -132,7 +133,7 @@ def _dem(case: Case, kinematics: Path, start: Path, stage: int, folder: Path, sh
     result = run_dem_stage(case, kinematics, start, folder, stage=stage, show_progress=show_progress,
                            duration=duration, check=check, resume=True)
     return {"particle_steps_per_second": result.particle_steps_per_second, "steps": result.steps,
-            "waves": result.steps * case.dem_timestep / case.waves.period, "resumed_at_step": result.resumed_at_step,
+            "waves": result.steps * case.dem_timestep / case.waves.mean_period, "resumed_at_step": result.resumed_at_step,
             "rebuild": result.rebuild, "checks": len(result.checks)}
 
 
@@ -143,7 +144,7 @@ def mound_check(case: Case, kappa: float, porosity: Path, start: Path, folder: P
     stages = case.stages
     folder.mkdir(parents=True, exist_ok=True)
     (folder / CHECK_CASE).write_text(case.model_dump_json())
-    every = max(1, round(stages.check_interval * case.waves.period / stages.output_interval))
+    every = max(1, round(stages.check_interval * case.waves.mean_period / stages.output_interval))
     return MoundCheck(case=str((folder / CHECK_CASE).resolve()), kappa=kappa, reference_porosity=str(porosity.resolve()),
                       reference_state=str(start.resolve()), every=every, porosity_tolerance=stages.porosity_tolerance,
                       profile_tolerance=stages.profile_tolerance)
@@ -213,7 +214,7 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
         porosity = PorosityField.load(porosity_file).porosity
         if show_progress:
             console.rule(f"{variant} coefficients, stage {stage}"
-                         + (f", storm wave {elapsed / case.waves.period:.4g} of {storm / case.waves.period:.4g}"
+                         + (f", storm wave {elapsed / case.waves.mean_period:.4g} of {storm / case.waves.mean_period:.4g}"
                             if adaptive else f" of {case.stages.count}"))
         # A storm sequence: each fixed stage under its own waves ([[stages.waves]]; adaptive: one condition).
         stage_case = case if adaptive else case.for_stage(stage - 1)

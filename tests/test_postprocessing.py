@@ -192,6 +192,29 @@ def test_reflection_and_transmission_of_a_synthetic_partial_standing_wave():
     assert pp.wave_coefficients(t[:150], eta_x, eta[:150], period, depth, trapezoid, 2.0, 100.0)["reflection"] is None
 
 
+def test_spectral_separation_recovers_the_incident_sea_and_its_reflection():
+    from orchestrator import physics
+    from orchestrator.config import Waves
+
+    waves = Waves(height=0.1, period=2.0, spectrum="jonswap", record_length=40.0)
+    depth, kr, kt = 0.3, 0.3, 0.5
+    t = np.arange(0.0, 60.0 + 1e-9, 0.02)
+    x = np.linspace(0.0, 4.5, 91)             # offshore of the toe
+    trapezoid = MOUND.model_copy(update={"toe": 5.0}).trapezoid
+    eta_x = np.concatenate([x, trapezoid.heel + 0.5 + x / 4])
+    eta = np.zeros((t.size, eta_x.size))
+    for h, period, phase in zip(*waves.components()):
+        k, w = 2 * math.pi / physics.wavelength(period, depth), 2 * math.pi / period
+        eta[:, : x.size] += h / 2 * (np.cos(k * x - w * t[:, None] + phase) + kr * np.cos(k * x + w * t[:, None] + 2.0))
+        eta[:, x.size :] += kt * h / 2 * np.cos(k * eta_x[x.size :] - w * t[:, None] + phase)
+    c = pp.sea_coefficients(t, eta_x, eta, waves, depth, trapezoid, since=10.0, end=100.0)
+    assert c["incident_height"] == pytest.approx(0.1, rel=1e-6)
+    assert c["reflection"] == pytest.approx(kr, rel=1e-6)
+    assert c["transmission"] == pytest.approx(kt, rel=1e-6)
+    # shorter than one sea after ``since``: nothing to separate
+    assert pp.sea_coefficients(t, eta_x, eta, waves, depth, trapezoid, since=30.0, end=100.0)["reflection"] is None
+
+
 def test_metrics_json_is_strict(tmp_path):
     rows = [{"variant": "constant", "stage": "stage 0", "onshore_to_offshore": float("nan"), "x": [1.0, float("inf")]}]
     pp.write_metrics(rows, tmp_path / "m.json", tmp_path / "m.csv", {"wave_height": float("nan")})

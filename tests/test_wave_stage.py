@@ -243,11 +243,59 @@ def test_parallel_run_matches_serial(tmp_path):
 
 
 @pytest.mark.slow
+def test_irregular_sea_enters_the_flume_at_its_height_and_peak(tmp_path):
+    data = copy.deepcopy(COARSE)
+    # 8 components of 0.7-2.3 s, repeating after 7 s; the record starts when the slowest has crossed the flume
+    data["waves"].update(spectrum="jonswap", record_length=7.0)
+    data["stages"].update(wave_duration=13.5, export_interval=0.05)
+    case = parse_case(data)
+    write_wave_case(case, tmp_path / "case")
+    assert FoamFile(tmp_path / "case" / "constant" / "waveProperties")["inlet"]["waveModel"] == "irregularMultiDirectional"
+    run_wave_case(tmp_path / "case", 1, tmp_path / "log.interFoam", progress=False)
+    kin = export_kinematics(tmp_path / "case", case, tmp_path / "kin.npz")
+    assert kin.t[0] >= case.full_waves_time - 1e-9
+    assert kin.t[-1] - kin.t[0] == pytest.approx(7.0)                     # one whole sea, repeated by the DEM
+    assert record_continuity(kin.U, kin.alpha) <= 0.05 and np.isfinite(kin.drift)
+    last = kin.surface_times > kin.surface_times[-1] - 7.0 + 1e-9
+    gauges = (kin.eta_x > 0.0) & (kin.eta_x < 2.5)
+    hm0 = 4 * kin.eta[last][:, gauges].std(axis=0)
+    # the inlet makes H_m0 = 4 sqrt(m0) of the sea asked (heights read as amplitudes would give twice it);
+    # on this coarse grid (15 cells per wavelength of the 0.7 s component) the short components then decay:
+    # measured 0.073-0.080 m (mean 0.077) over the first 0.6 m, 0.059 m 1.5 m on (the wave-propagation issue's)
+    near = kin.eta_x[gauges] < 0.6
+    assert abs(hm0[near].mean() / 0.08 - 1) < 0.05, hm0[near]
+    assert 0.6 < hm0.min() / 0.08 and hm0.max() / 0.08 < 1.1, hm0
+    spectrum = np.abs(np.fft.rfft(kin.eta[last][:, gauges] - kin.eta[last][:, gauges].mean(axis=0), axis=0)) ** 2
+    peak = np.fft.rfftfreq(int(last.sum()), 0.05)[np.argmax(spectrum.sum(axis=1))]
+    assert abs(peak - 1 / 1.4) <= 1.5 / 7.0, peak                         # within a bin or so of f_p
+
+
+@pytest.mark.slow
 def test_empty_flume_verification(tmp_path):
     from orchestrator.verify.flume import empty_flume
 
     figure = empty_flume(tmp_path)
     assert figure.passed, figure.details
+
+
+def test_jonswap_sea_has_its_height_peak_and_repeats_after_its_record():
+    from orchestrator.config import Waves
+
+    waves = Waves(height=0.12, period=2.0, spectrum="jonswap", record_length=40.0)
+    heights, periods, phases = waves.components()
+    t = np.arange(0.0, 80.0, 0.02)
+    eta = (heights[:, None] / 2 * np.cos(2 * np.pi / periods[:, None] * t + phases[:, None])).sum(axis=0)
+    one = t < 40.0
+    assert 4 * eta[one].std() == pytest.approx(0.12, rel=1e-6)               # H_m0 = 4 sqrt(m0)
+    assert np.allclose(eta[~one], eta[one], atol=1e-12)                      # the sea repeats after T_R
+    assert periods[np.argmax(heights)] == pytest.approx(2.0, rel=0.06)      # the peak at T_p
+    assert periods.min() >= 2.0 / physics.JONSWAP_BAND[1] - 1e-12 and periods.max() <= 2.0 / physics.JONSWAP_BAND[0]
+    # waves are counted by T_m02, shorter than T_p; the record's arrival is the shortest component's
+    assert 1.4 < waves.mean_period < 2.0 and waves.arrival_period == pytest.approx(periods.min())
+    other = Waves(height=0.12, period=2.0, spectrum="jonswap", record_length=40.0, phase_seed=2).components()
+    assert np.array_equal(other[0], heights) and not np.allclose(other[2], phases)
+    regular = Waves(height=0.12, period=2.0)
+    assert regular.record_period == regular.mean_period == regular.arrival_period == 2.0
 
 
 def test_reflection_fit_recovers_a_partial_standing_wave():

@@ -1,13 +1,14 @@
 """The whole chain against the stability literature: damage of a submerged mound vs Van der Meer's curve.
 
-stability  ``cases/stability`` (crest at h'c/h = 0.8) under ``HEIGHTS`` (N_s* from below Van der Meer's
-           start of damage to twice it), each for ``WAVES`` waves (the periodic record of one wave run
-           repeated), with ``SEEDS`` random-coefficient mounds (stone order and contact properties). The
-           damage S is the profile method's (eroded area / D_n50^2, orchestrator.postprocessing), scaled
-           to the curve's N = VDM_WAVES with S ~ sqrt(N). The formula is read, as in a laboratory, with the
-           incident wave height measured at the structure (H_i of the gauges offshore of the toe, reflection
-           separated: orchestrator.postprocessing.wave_coefficients), not the height asked of the inlet:
-           the steepest waves lose height before they reach the mound. Figure: the geometric-mean ratio
+stability  ``cases/stability`` (crest at h'c/h = 0.8) under ``HEIGHTS`` (H_m0 of an irregular JONSWAP sea, as in
+           the tests behind the curve; N_s* from below Van der Meer's start of damage towards twice it), each
+           for ``WAVES`` waves (counted by T_m02; the one periodic sea of a wave run repeated), with ``SEEDS``
+           random-coefficient mounds (stone order and contact properties). The damage S is the profile
+           method's (eroded area / D_n50^2, orchestrator.postprocessing), scaled to the curve's N = VDM_WAVES
+           with S ~ sqrt(N). The formula is read, as in a laboratory, with the incident wave height measured
+           at the structure (H_m0,i of the gauges offshore of the toe, reflection separated frequency by
+           frequency: orchestrator.postprocessing.sea_coefficients) and T_p, not the height asked of the
+           inlet: the highest waves break before they reach the mound. Figure: the geometric-mean ratio
            S_ours / S_formula over the heights where the formula gives S >= 1; bound: within a factor of 2.
 
 Every product is one resumable step of a run folder in the work folder (``mounds/`` per seed, ``H<h>/`` per
@@ -41,7 +42,7 @@ from orchestrator.postprocessing import (
     stability_numbers,
     stage_metrics,
     van_der_meer_submerged,
-    wave_coefficients,
+    sea_coefficients,
 )
 from orchestrator.porosity import PorosityField
 from orchestrator.runfolder import RunFolder, RunLayout
@@ -49,7 +50,7 @@ from orchestrator.verify import Figure, verification
 
 CASE = Path(__file__).resolve().parents[2] / "cases" / "stability" / "case.toml"
 HEIGHTS = (0.14, 0.21, 0.09, 0.05)
-"""Wave heights (m), the most damaging first (with WORKERS at a time they finish first)."""
+"""Wave heights H_m0 (m), the most damaging first (with WORKERS at a time they finish first)."""
 WORKERS = 2
 SEEDS = (1, 2, 3)
 WAVES = 200
@@ -64,7 +65,7 @@ def variant(base: Case, height: float, seed: int) -> Case:
     data["waves"]["height"] = height
     data["flume"]["dz"] = min(base.flume.dz, height / CELLS_PER_HEIGHT)
     data["monte_carlo"]["seed"] = seed
-    data["stages"]["duration"] = WAVES * base.waves.period
+    data["stages"]["duration"] = WAVES * base.waves.mean_period
     return parse_case(data, f"{CASE} with H = {height} m, seed {seed}")
 
 
@@ -107,7 +108,7 @@ def run_height(workdir: Path, mounds: RunFolder, base: Case, height: float) -> l
         trapezoid = case.mound.trapezoid
         x_grid = trapezoid.grid(spacing=min(case.mound.radii) / 4, margin=3 * max(case.mound.radii))
         metrics = stage_metrics(reference, final, trapezoid, x_grid, mean_porosity=float("nan"))
-        early = damage_after(reference, final, dem, WAVES // 4 * case.waves.period, trapezoid, x_grid)
+        early = damage_after(reference, final, dem, WAVES // 4 * case.waves.mean_period, trapezoid, x_grid)
         moved = np.linalg.norm(displacements(mound_stones(reference), mound_stones(final)), axis=1)
         rows.append({"height": height, "incident_height": incident, "seed": seed, "damage": metrics["damage_level"],
                      "dn50": metrics["dn50"],
@@ -133,9 +134,9 @@ def incident_height(case: Case, kinematics: Path) -> float:
     (eq. M4 of orchestrator.postprocessing)."""
     assert case.mound is not None
     kin = Kinematics.load(kinematics)
-    found = wave_coefficients(kin.surface_times, kin.eta_x, kin.eta, case.waves.period, case.flume.depth,
-                              case.mound.trapezoid, since=case.full_waves_time,
-                              end=case.flume.length - case.flume.sponge_length)["incident_height"]
+    found = sea_coefficients(kin.surface_times, kin.eta_x, kin.eta, case.waves, case.flume.depth,
+                             case.mound.trapezoid, since=case.full_waves_time,
+                             end=case.flume.length - case.flume.sponge_length)["incident_height"]
     if found is None:
         raise ValueError(f"{kinematics}: too few gauges offshore of the toe or too short a record for H_i")
     return float(found)
@@ -168,7 +169,7 @@ def plot(path: Path, ratio: float, ns_star: np.ndarray, mean: np.ndarray, std: n
                 label=f"vofdem, {WAVES} waves scaled by sqrt(N), mean ± std of {len(SEEDS)} seeds")
     ax.axhline(2.0, color="0.5", ls=":", lw=1)
     ax.text(x[0], 2.2, "start of damage S = 2", color="0.4", fontsize=8)
-    ax.set_xlabel("spectral stability number N_s* = H_i / (Δ D_n50) · s_op^(-1/3), H_i incident at the toe")
+    ax.set_xlabel("spectral stability number N_s* = H_m0,i / (Δ D_n50) · s_op^(-1/3), H_m0,i incident at the toe")
     ax.set_ylabel(f"damage level S at N = {VDM_WAVES}")
     ax.set_title(f"Submerged mound against Van der Meer (geometric-mean ratio {ratio:.3g})", fontsize=10)
     ax.set_ylim(0, max(float(np.max(s * BOUND)) * 0.6, float(np.max(mean + std)) * 1.1))
@@ -213,9 +214,10 @@ def stability(workdir: Path) -> Figure:
     curve_x = np.linspace(0.9 * ns.min(), 1.05 * ns.max(), 200)
     picture = plot(FIGURE, ratio, ns, ours, np.array([t["S_std"] for t in table]),
                    (curve_x, van_der_meer_submerged(crest, curve_x)), crest)
-    lines = [f"built h'c/h = {crest:.3f} (mean of the seeds' mounds; designed {(base.mound.bed_top + base.mound.height) / base.flume.depth:.3f}), D_n50 = {dn50:.4f} m, T = {base.waves.period} s, {WAVES} waves per point, "
+    lines = [f"built h'c/h = {crest:.3f} (mean of the seeds' mounds; designed {(base.mound.bed_top + base.mound.height) / base.flume.depth:.3f}), D_n50 = {dn50:.4f} m, JONSWAP T_p = {base.waves.period} s (T_m02 {base.waves.mean_period:.3g} s, one "
+             f"{base.waves.record_period:g} s sea repeated), {WAVES} waves per point, "
              f"S scaled to N = {VDM_WAVES} (x {math.sqrt(VDM_WAVES / WAVES):.2f})",
-             f"   H [m]  H_i [m]  N_s* (H_i)   S ours (mean ± std)   S formula   S raw   S raw at {WAVES // 4} waves"]
+             f" H_m0 (m) H_m0,i (m) N_s* (H_i)  S ours (mean ± std)   S formula   S raw   S raw at {WAVES // 4} waves"]
     lines += [f"  {t['height']:6.3f}  {t['incident_height']:6.3f}  {t['ns_star']:9.2f}   {t['S_mean']:7.2f} ± "
               f"{t['S_std']:5.2f}        {t['S_formula']:7.2f}   {t['S_raw_mean']:6.3f}   {t['S_quarter_mean']:6.3f}"
               for t in table]
