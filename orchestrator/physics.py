@@ -49,7 +49,7 @@ def jonswap_components(hm0: float, tp: float, record: float, gamma: float, seed:
     """
     fp = 1.0 / tp
     j = np.arange(math.ceil(band[0] * fp * record), math.floor(band[1] * fp * record) + 1)
-    if j.size < 2 or j[0] < 1:
+    if j.size < 2:
         raise ValueError(f"a record of {record} s holds fewer than two spectral components between "
                          f"{band[0]} f_p and {band[1]} f_p (T_p = {tp} s)")
     f = j / record
