@@ -65,11 +65,19 @@ class CoreBudget:
         self._free = cores
         self._changed = threading.Condition()
 
-    def step(self, ranks: int, work: Callable[[Path], dict[str, Any]]) -> Callable[[Path], dict[str, Any]]:
-        """``work`` as a run-folder step that first holds ``ranks`` cores; its figures add ``waited``."""
+    def step(self, ranks: int, work: Callable[[Path], dict[str, Any]],
+             label: str | None = None) -> Callable[[Path], dict[str, Any]]:
+        """``work`` as a run-folder step that first holds ``ranks`` cores; its figures add ``waited``. With a
+        ``label``, a line when it starts and one when it ends (side-by-side chains, which have no bars)."""
         def held(folder: Path) -> dict[str, Any]:
             with self.hold(ranks) as waited:
-                return {"waited": waited, **work(folder)}
+                started = time.perf_counter()
+                if label:
+                    console.print(f"{label} on {ranks} core{'s' if ranks > 1 else ''} ...", highlight=False)
+                figures = work(folder)
+                if label:
+                    console.print(f"{label} done in {time.perf_counter() - started:.0f} s", highlight=False)
+                return {"waited": waited, **figures}
         return held
 
     @contextmanager
@@ -115,13 +123,14 @@ def porosity_from_particles(case: Case, particles: Path, folder: Path, kappa: fl
     return {"mean_porosity": field.mean_porosity, "kappa": field.kappa}
 
 
-def _waves(case: Case, porosity: np.ndarray, folder: Path, show_progress: bool = True) -> dict[str, float | str]:
+def _waves(case: Case, porosity: np.ndarray, folder: Path, show_progress: bool = True,
+           label: str = "") -> dict[str, float | str]:
     info = write_wave_case(case, folder / "openfoam", porosity)
     run_wave_case(folder / "openfoam", ranks=case.resources.openfoam_ranks, progress=show_progress)
     kin = export_kinematics(folder / "openfoam", case, folder / RunLayout.KINEMATICS)
     if kin.drift > CONTINUITY_WARNING:
         span = "averaged wave periods" if case.waves.spectrum == "regular" else f"{case.waves.record_period:g} s sea"
-        console.print(f"[yellow]warning:[/] over the {span} the flow over the mound still changed by "
+        console.print(f"[yellow]warning{f' ({label})' if label else ''}:[/] over the {span} the flow over the mound still changed by "
                       f"{kin.drift:.1%} of its largest speed (> {CONTINUITY_WARNING:.0%}; removed linearly from the "
                       "record): the waves are not yet steady, a longer stages.wave_duration helps")
     return {"theory": info.theory, "frames": int(kin.t.size), "record_start": float(kin.t[0]),
@@ -162,13 +171,13 @@ def _shared(run: RunFolder, source: str, folder: Path, name: str) -> dict[str, o
 
 
 def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
-                budget: CoreBudget | None = None) -> Iterator[StageOutputs]:
+                budget: CoreBudget | None = None, narrate: bool = False) -> Iterator[StageOutputs]:
     """Run (or resume) every stage of one variant, yielding each stage as it completes.
 
     ``stages.rebuild = "fixed"``: ``stages.count`` stages of their given lengths. ``"adaptive"``: the
     storm (the stages' lengths summed) in as many stages as the mound's change asks for, each ending
     when it exceeds a tolerance (:class:`~orchestrator.dem_run.MoundCheck`; its DEM step records
-    which, when and by how much) or with the storm.
+    which, when and by how much) or with the storm. ``narrate``: a line as each solver step starts and ends.
     """
     case, layout = variant_case(run.case, variant), run.layout
     budget = budget or CoreBudget(case.resources.core_budget)
@@ -190,7 +199,10 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
                 "lost": report.lost, "within_design": report.within_design, "design_misses": report.design_misses(),
                 **({"shared_with": layout.mound(SHARED_FROM)} if shared else {})}
 
-    run.step(layout.mound(variant), budget.step(liggghts, mound_step))
+    def label(step: str) -> str | None:
+        return f"{variant} coefficients, {step}" if narrate else None
+
+    run.step(layout.mound(variant), budget.step(liggghts, mound_step, label("mound")))
     misses = run.record(layout.mound(variant)).get("design_misses", [])
     if misses:
         console.print(f"[bold yellow]warning:[/] the {variant} incipient mound misses its design: "
@@ -224,7 +236,9 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
                                                     RunLayout.KINEMATICS))
         else:
             waves = run.step(layout.stage(variant, stage, "waves"),
-                             budget.step(openfoam, lambda folder: _waves(stage_case, porosity, folder, show_progress)))
+                             budget.step(openfoam, lambda folder: _waves(stage_case, porosity, folder, show_progress,
+                                                                         f"{variant} coefficients, stage {stage}"),
+                                         label(f"stage {stage}: wave run")))
         start, reference, remaining = particles, porosity_file, storm - elapsed
 
         def dem_step(folder: Path) -> dict[str, object]:
@@ -234,7 +248,8 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
             return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress, duration=remaining,
                         check=mound_check(stage_case, kappa, reference, start, folder))
 
-        dem = run.step(layout.stage(variant, stage, "dem"), budget.step(liggghts, dem_step), resumable=True)
+        dem = run.step(layout.stage(variant, stage, "dem"), budget.step(liggghts, dem_step, label(f"stage {stage}: DEM")),
+                       resumable=True)
         elapsed += int(run.record(layout.stage(variant, stage, "dem"))["steps"]) * case.dem_timestep
         particles = layout.final_state(variant, stage)
         porosity_dir = run.step(layout.stage(variant, stage, "porosity"),
@@ -261,7 +276,7 @@ def _side_by_side(run: RunFolder, chains: tuple[Variant, ...]) -> list[StageOutp
     its solver processes), their solver steps sharing the run's :class:`CoreBudget`: a step starts when
     its ranks are free. A chain that shares the other's steps (``monte_carlo.shared_mound``) starts when
     they are complete. A failing chain stops neither the other nor what it has computed: its error is
-    raised once both have ended. No progress bars (two would interleave): a line per stage.
+    raised once both have ended. No progress bars (two would interleave): a line as each solver step starts and ends.
     """
     shared = run.case.monte_carlo.shared_mound
     budget = CoreBudget(run.case.resources.core_budget)
@@ -274,11 +289,7 @@ def _side_by_side(run: RunFolder, chains: tuple[Variant, ...]) -> list[StageOutp
                 needed = (run.layout.mound(SHARED_FROM), run.layout.stage(SHARED_FROM, 1, "waves"))
                 while not all(run.done(name) for name in needed) and not source_ended.wait(1.0):
                     pass
-            stages = []
-            for stage in run_variant(run, variant, show_progress=False, budget=budget):
-                console.print(f"{variant} coefficients: stage {stage.stage} done", highlight=False)
-                stages.append(stage)
-            results[variant] = stages
+            results[variant] = list(run_variant(run, variant, show_progress=False, budget=budget, narrate=True))
         except BaseException as exc:  # noqa: BLE001 - handed to the main thread
             results[variant] = exc
         finally:

@@ -177,7 +177,7 @@ def test_shared_mound_runs_one_mound_build_and_one_first_wave_run_for_both_varia
     (tmp_path / "side").mkdir()
     beside = tmp_path / "beside"
     text = finish(vofdem_run(write_case(tmp_path / "side", data), beside))
-    assert "random coefficients: stage 1 done" in text and "constant coefficients: stage 1 done" in text
+    assert "random coefficients, stage 1: DEM done in" in text and "constant coefficients, stage 1: DEM done in" in text
     assert json.loads((beside / "journal.json").read_text()).keys() == json.loads((out / "journal.json").read_text()).keys()
     for variant in ("constant", "random"):
         alone, together = (ParticleState.load(root / variant / "stage-1/dem/final.npz") for root in (out, beside))
@@ -197,7 +197,7 @@ def test_variants_side_by_side_run_their_own_mounds_and_waves_at_once(tmp_path: 
     (tmp_path / "case").mkdir()
     out = tmp_path / "run"
     text = finish(vofdem_run(write_case(tmp_path / "case", data), out))
-    assert "constant coefficients: stage 1 done" in text and "random coefficients: stage 1 done" in text
+    assert "constant coefficients, stage 1: DEM done in" in text and "random coefficients, stage 1: DEM done in" in text
     journal = json.loads((out / "journal.json").read_text())
     for variant in ("constant", "random"):
         assert {f"{variant}/mound", f"{variant}/stage-1/waves", f"{variant}/stage-1/dem"} <= journal.keys()
