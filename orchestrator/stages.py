@@ -130,7 +130,8 @@ def _waves(case: Case, porosity: np.ndarray, folder: Path, show_progress: bool =
     kin = export_kinematics(folder / "openfoam", case, folder / RunLayout.KINEMATICS)
     if kin.drift > CONTINUITY_WARNING:
         span = "averaged wave periods" if case.waves.spectrum == "regular" else f"{case.waves.record_period:g} s sea"
-        console.print(f"[yellow]warning{f' ({label})' if label else ''}:[/] over the {span} the flow over the mound still changed by "
+        named = f" ({label})" if label else ""
+        console.print(f"[yellow]warning{named}:[/] over the {span} the flow over the mound still changed by "
                       f"{kin.drift:.1%} of its largest speed (> {CONTINUITY_WARNING:.0%}; removed linearly from the "
                       "record): the waves are not yet steady, a longer stages.wave_duration helps")
     return {"theory": info.theory, "frames": int(kin.t.size), "record_start": float(kin.t[0]),
@@ -200,9 +201,9 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
                 **({"shared_with": layout.mound(SHARED_FROM)} if shared else {})}
 
     def label(step: str) -> str | None:
-        return f"{variant} coefficients, {step}" if narrate else None
+        return step if narrate else None
 
-    run.step(layout.mound(variant), budget.step(liggghts, mound_step, label("mound")))
+    run.step(layout.mound(variant), budget.step(liggghts, mound_step, label(f"{variant} coefficients, mound")))
     misses = run.record(layout.mound(variant)).get("design_misses", [])
     if misses:
         console.print(f"[bold yellow]warning:[/] the {variant} incipient mound misses its design: "
@@ -230,15 +231,16 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
                             if adaptive else f" of {case.stages.count}"))
         # A storm sequence: each fixed stage under its own waves ([[stages.waves]]; adaptive: one condition).
         stage_case = case if adaptive else case.for_stage(stage - 1)
+        where = f"{variant} coefficients, stage {stage}"
         if shared and stage == 1:
             waves = run.step(layout.stage(variant, stage, "waves"),
                              lambda folder: _shared(run, layout.stage(SHARED_FROM, 1, "waves"), folder,
                                                     RunLayout.KINEMATICS))
         else:
             waves = run.step(layout.stage(variant, stage, "waves"),
-                             budget.step(openfoam, lambda folder: _waves(stage_case, porosity, folder, show_progress,
-                                                                         f"{variant} coefficients, stage {stage}"),
-                                         label(f"stage {stage}: wave run")))
+                             budget.step(openfoam,
+                                         lambda folder: _waves(stage_case, porosity, folder, show_progress, where),
+                                         label(f"{where}: wave run")))
         start, reference, remaining = particles, porosity_file, storm - elapsed
 
         def dem_step(folder: Path) -> dict[str, object]:
@@ -248,7 +250,7 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
             return _dem(stage_case, kinematics, start, stage - 1, folder, show_progress, duration=remaining,
                         check=mound_check(stage_case, kappa, reference, start, folder))
 
-        dem = run.step(layout.stage(variant, stage, "dem"), budget.step(liggghts, dem_step, label(f"stage {stage}: DEM")),
+        dem = run.step(layout.stage(variant, stage, "dem"), budget.step(liggghts, dem_step, label(f"{where}: DEM")),
                        resumable=True)
         elapsed += int(run.record(layout.stage(variant, stage, "dem"))["steps"]) * case.dem_timestep
         particles = layout.final_state(variant, stage)

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
+
+import pytest
 
 from orchestrator.stages import CoreBudget
 
@@ -37,3 +40,12 @@ def test_a_step_waits_until_its_ranks_are_free_and_the_budget_is_never_exceeded(
     for thread in (*dems, waves):
         thread.join(5)
     assert order[-1] == "waves" and peak[0] == 2
+
+
+def test_a_labelled_step_says_when_it_starts_and_ends(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    figures = CoreBudget(2).step(2, lambda folder: {"cells": 3}, "constant coefficients, stage 1: wave run")(tmp_path)
+    said = capsys.readouterr().out.splitlines()
+    assert figures["cells"] == 3 and figures["waited"] >= 0
+    assert said[0] == "constant coefficients, stage 1: wave run on 2 cores ..."
+    assert said[1].startswith("constant coefficients, stage 1: wave run done in ") and said[1].endswith(" s")
+    assert CoreBudget(1).step(1, lambda folder: {})(tmp_path) and not capsys.readouterr().out, "an unlabelled step spoke"
