@@ -9,9 +9,11 @@ import os
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
+import tomli_w
 from typer.testing import CliRunner
 
 from orchestrator.cli import app
@@ -295,9 +297,12 @@ def test_other_changes_are_refused_even_with_added_stages(tmp_path: Path, case_f
 def test_scheduling_keys_resume_the_run_and_ranks_do_not(tmp_path: Path, case_file: Path) -> None:
     """side_by_side and cores decide when steps run, not what they compute; ranks change the results."""
     RunFolder.open(tmp_path / "run", case_file).close()
-    _edit(case_file, ("\n[resources]", "\n[resources]\nside_by_side = true\ncores = 2"))
+    data = tomllib.loads(case_file.read_text())
+    beside = not data["resources"].get("side_by_side", False)
+    data["resources"].update(side_by_side=beside, cores=2)
+    case_file.write_text(tomli_w.dumps(data))
     with RunFolder.open(tmp_path / "run", case_file) as run:
-        assert run.case.resources.side_by_side and run.case.resources.cores == 2
+        assert run.case.resources.side_by_side is beside and run.case.resources.cores == 2
     _edit(case_file, ("\n[resources]", "\n[resources]\nliggghts_ranks = 2"))
     with pytest.raises(RunFolderError, match="resources.liggghts_ranks: 1 -> 2"):
         RunFolder.open(tmp_path / "run", case_file)
