@@ -13,11 +13,11 @@ import tomllib
 from pathlib import Path
 
 import pytest
-import tomli_w
 from typer.testing import CliRunner
 
 from orchestrator.cli import app
 from orchestrator.runfolder import FAULT_VARIABLE, RunFolder, RunFolderError, RunLayout
+from tests.test_config import write_case
 
 DEMO = Path(__file__).resolve().parents[1] / "cases" / "demo" / "case.toml"
 runner = CliRunner()
@@ -300,7 +300,7 @@ def test_scheduling_keys_resume_the_run_and_ranks_do_not(tmp_path: Path, case_fi
     data = tomllib.loads(case_file.read_text())
     beside = not data["resources"].get("side_by_side", False)
     data["resources"].update(side_by_side=beside, cores=2)
-    case_file.write_text(tomli_w.dumps(data))
+    write_case(case_file.parent, data)
     with RunFolder.open(tmp_path / "run", case_file) as run:
         assert run.case.resources.side_by_side is beside and run.case.resources.cores == 2
     _edit(case_file, ("\n[resources]", "\n[resources]\nliggghts_ranks = 2"))
