@@ -52,7 +52,10 @@ CASE = Path(__file__).resolve().parents[2] / "cases" / "stability" / "case.toml"
 HEIGHTS = (0.14, 0.21, 0.09, 0.05)
 """Wave heights H_m0 (m), the most damaging first (with WORKERS at a time they finish first)."""
 WORKERS = 2
-SEEDS = (1, 2, 3)
+SEEDS = tuple(range(1, 11))
+"""Ten mounds per height: above N_s* ~ 12 the damage is a few slumps of the crest edge, each near its threshold
+(one record started a five-stone slump on one mound where a record faster at that moment did not), so three
+seeds gave means that differed by 2.4x between two records of the same sea."""
 WAVES = 200
 CELLS_PER_HEIGHT = 8
 BOUND = 2.0
