@@ -509,8 +509,8 @@ class _Child:
             e = forces.exposure(xz[:, 1] + radius, surface, 2.0 * radius)
             # The flow above the surface only where it counts: a buried stone (e = 0) takes its centre's.
             exposed = e > 0.0
-            points = np.concatenate([xz, forces.reference_points(xz[exposed], radius[exposed], surface[exposed],
-                                                                 f.reference_height)])
+            references = forces.reference_points(xz[exposed], radius[exposed], surface[exposed], f.reference_height)
+            points = np.concatenate([xz, self.field.above_pores(references)])
             u2, a2, alpha2 = self.field.sample(step * self.job.dt, points)
             u, dudt, alpha = (forces.blend_exposed(e, v[:n], _scatter(v[:n], exposed, v[n:]))
                               for v in (u2, a2, alpha2))

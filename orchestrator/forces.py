@@ -25,6 +25,17 @@ armour stones is governed by the flow within a few stone diameters above the bed
 ``vofdem verify incipient-motion`` checks the threshold this gives against the moment balance and
 Izbash's band, ``vofdem verify stability`` the damage against Van der Meer's submerged-breakwater curve.
 Lift acts on the exposed part only (a buried stone has the same pressure all round).
+
+The record knows the flow over the mound it was computed on, and inside that mound only the pore flow.
+A reference point is therefore raised, where needed, until the sample reads open water of the record only
+(:meth:`FlowField.above_pores`). This matters twice: the export grid is coarser than a stone along x
+(4 cm against D_n50 2.6 cm in cases/stability), so on a slope the interpolation reached into the porous
+column beside a point that is itself in open water (22 of 88 exposed stones of an intact stability mound,
+by up to 3.3 cm); and a stone laid bare by erosion sits below the outline the record was computed on,
+where it read the pore flow (n 0.35-0.46 at the crest edge of a damaged mound), so that, with the record
+repeated, damage stopped once the first stones had gone. Raised, such a stone takes the flow just above
+the former surface, with no shelter of the scar: the best the record offers, not a resolved scar flow,
+which needs a new wave run over the deformed mound (``stages.rebuild = "adaptive"``).
 """
 
 from __future__ import annotations
@@ -323,6 +334,7 @@ class FlowField:
     z0: float
     dz: float
     data: np.ndarray  # (nt, nz, nx, 5): u, w, Du/Dt, Dw/Dt (pore), alpha -- a point's values side by side
+    open_from: np.ndarray  # (nx,): each column's first grid row above the record's porous zone (nz: none)
 
     @classmethod
     def from_kinematics(cls, kin: Kinematics) -> FlowField:
@@ -338,14 +350,28 @@ class FlowField:
         dudt = material_acceleration(u, dudt, step(kin.x), step(kin.z))
         data = np.concatenate([u, dudt, kin.alpha[..., None]], axis=-1).astype(float)
 
+        porous = kin.porosity < 1.0
+        # A column porous up to its top row has no open water to read: no row is "open" there (nz - 1 + 1 = nz).
+        highest = np.where(porous.any(axis=0), kin.z.size - 1 - np.argmax(porous[::-1], axis=0), -1)
         return cls(float(kin.t[0]), step(kin.t), float(kin.t[-1] - kin.t[0]), float(kin.x[0]), step(kin.x),
-                   float(kin.z[0]), step(kin.z), np.ascontiguousarray(data))
+                   float(kin.z[0]), step(kin.z), np.ascontiguousarray(data), highest + 1)
 
     def time_index(self, t: float) -> float:
         """Fractional frame index of time t, the record repeated periodically."""
         if self.period <= 0:
             return 0.0
         return ((t - self.t0) % self.period) / self.dt
+
+    def above_pores(self, xz: np.ndarray) -> np.ndarray:
+        """Points ``xz`` (n, 2) with z raised, where needed, to the lowest height at which :meth:`sample`
+        interpolates between open-water rows of the record only (porosity 1 in both columns around x).
+        Unchanged where a column has no open row (a record porous up to its top)."""
+        nz, nx = self.data.shape[1:3]
+        frac = np.clip((xz[:, 0] - self.x0) / self.dx, 0.0, nx - 1)
+        low = np.minimum(frac.astype(np.intp), max(nx - 2, 0))
+        row = np.maximum(self.open_from[low], self.open_from[np.minimum(low + 1, nx - 1)])
+        floor = np.where(row < nz, self.z0 + row * self.dz, -np.inf)
+        return np.column_stack([xz[:, 0], np.maximum(xz[:, 1], floor)])
 
     def sample(self, t: float, xz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pore velocity (n, 2), its material acceleration (n, 2) and alpha (n,) at points ``xz`` (n, 2), time t."""

@@ -67,6 +67,29 @@ def test_flow_field_repeats_the_record_periodically():
     assert field.sample(4 * 2.0 + 1.3, pts)[0] == pytest.approx(field.sample(1.3, pts)[0])
 
 
+def test_a_reference_point_is_raised_until_it_reads_only_the_open_water_of_the_record():
+    # A mound porous up to row 1 in columns 0-2 and up to row 2 in columns 3-5 (z rows 0, 0.1, 0.2, 0.3):
+    # the pore flow inside it is 0, the open water above it flows at 1 m/s.
+    x, z, t = np.linspace(0, 0.5, 6), np.linspace(0, 0.3, 4), np.array([0.0, 1.0])
+    porosity = np.ones((4, 6))
+    porosity[:2, :3], porosity[:3, 3:] = 0.4, 0.4
+    u = np.zeros((2, 4, 6, 2))
+    u[..., 0] = np.where(porosity < 1, 0.0, 1.0)
+    kin = Kinematics(x=x, z=z, t=t, U=u, dUdt=np.zeros_like(u), alpha=np.ones((2, 4, 6)), porosity=porosity,
+                     eta_x=np.array([0.0]), eta=np.zeros((2, 1)), velocity="pore", depth=0.3)
+    field = forces.FlowField.from_kinematics(kin)
+    # open above row 1 at x 0.1, above row 2 where the stencil reaches column 3 (x 0.25), clear already at z 0.28
+    points = np.array([[0.1, 0.12], [0.25, 0.21], [0.1, 0.28], [0.45, 0.0]])
+    before = field.sample(0.0, points)[0][:, 0]
+    assert before[0] < 1.0 and before[1] < 1.0
+    raised = field.above_pores(points)
+    np.testing.assert_allclose(raised, [[0.1, 0.2], [0.25, 0.3], [0.1, 0.28], [0.45, 0.3]])
+    np.testing.assert_allclose(field.sample(0.0, raised)[0][:, 0], 1.0)
+    # a record porous to its top has no open water to read: the point stays where it is
+    whole = forces.FlowField.from_kinematics(_linear_kinematics(porosity=0.5))
+    np.testing.assert_allclose(whole.above_pores(points), points)
+
+
 def test_superficial_export_becomes_pore_velocity():
     import dataclasses
 
