@@ -23,8 +23,9 @@ Public API
     Volume porosity per cell of the incipient mound (trapezoid + bed layers), 1 outside.
 ``sponge_damping(x_centres, length, sponge_length, period) -> ndarray``
     Linear relaxation rate sigma(x) of the outlet sponge (graded), 0 outside the sponge.
-``set_time_scheme(case_dir, psi)``
-    interFoam's ddt (``flume.crank_nicolson``), also for cases written from the template by hand (lin1998).
+``set_time_scheme(case_dir, psi)``, ``set_solver(case_dir, solver)``
+    interFoam's ddt (``flume.crank_nicolson``) and the application (``flume.solver``), also for cases
+    written from the template by hand (lin1998).
 ``export_grid(case, grid) -> ExportGrid``, ``mound_d50(mound) -> float``
     The sampling points; the mass-weighted stone diameter (default ``porous.d50``).
 
@@ -283,6 +284,7 @@ def write_wave_case(case: Case, case_dir: Path, porosity: np.ndarray | None = No
     sampling = export_grid(case, grid)
     _set_control(case, case_dir, sampling)
     set_time_scheme(case_dir, flume.crank_nicolson)
+    set_solver(case_dir, flume.solver)
     (case_dir / "case.foam").touch()
     regime = wave_regime(case.waves.height, case.waves.period, flume.depth)
     info = WaveCase(
@@ -494,6 +496,19 @@ def set_time_scheme(case_dir: Path, psi: float) -> None:
 
 ALPHA_SOLVER = '"alpha.water.*"'
 """fvSolution's entry of the alpha (MULES) controls."""
+ISOADVECTOR = {"isoFaceTol": 1e-10, "surfCellTol": 1e-2, "nAlphaBounds": 3, "snapTol": 1e-12, "clip": True,
+               "nAlphaSubCycles": 1}
+"""interIsoFoam's alpha controls, those of v1912's own wave tutorial (interIsoFoam/waveExampleStreamFunction)."""
+
+
+def set_solver(case_dir: Path, solver: str) -> None:
+    """The OpenFOAM application of the case ``case_dir`` (controlDict's ``application``, which
+    :func:`orchestrator.wave_run.run_wave_case` runs), with isoAdvector's alpha controls for interIsoFoam."""
+    FoamFile(case_dir / "system" / "controlDict")["application"] = solver
+    if solver == "interIsoFoam":
+        alpha = FoamFile(case_dir / "system" / "fvSolution")["solvers"][ALPHA_SOLVER]
+        for key, value in ISOADVECTOR.items():
+            alpha[key] = value
 
 
 def _array_set(xs: np.ndarray, zs: np.ndarray, thickness: float) -> dict:

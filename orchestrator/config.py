@@ -24,6 +24,7 @@ Positive = Annotated[float, Field(gt=0)]
 Fraction = Annotated[float, Field(gt=0, lt=1)]
 NonNegative = Annotated[float, Field(ge=0)]
 Length = Annotated[float, Field(gt=0, le=1000)]
+Solver = Literal["interFoam", "interIsoFoam"]
 OffCentring = Annotated[float, Field(ge=0, le=1)]
 """A Crank-Nicolson off-centring psi: 0 = Euler, 1 = pure Crank-Nicolson."""
 """A size in m: bounded so that no typo (1e9) reaches the mesher."""
@@ -47,6 +48,10 @@ H/L = 0.02 wave at 8 cells per H, 80 per L, Courant 0.5, Euler (psi = 0) lost 5.
 wavelength, psi = 0.3 0.1 %, 0.5 gained 4.8 % and 0.9 7.1 %: interFoam's waves decay with Euler and grow
 with Crank-Nicolson (Larsen, Fuhrman & Roenby 2019); 0.3 balances them there at the same cost per step,
 and over the whole matrix it leaves -12 .. +4 % where Euler left -23 .. -10 %."""
+SOLVER = "interFoam"
+"""Default ``flume.solver``, measured (README, *Wave generation*): on the wave matrix's kh = 1, H/L = 0.02 wave
+interIsoFoam under Crank-Nicolson psi = 0.3 kept +1.08 % of the height but grew 1.94 % per wavelength where
+interFoam kept -1.9 % and 0.10 %, at 1.4x the wall time."""
 CELLS_PER_WAVE_HEIGHT = 8
 """Fewest vertical cells over one wave height that resolve the free surface."""
 MONTE_CARLO_SIGMAS = 3.0
@@ -98,6 +103,8 @@ class Flume(Section):
     porosity_model: Literal["geometric", "drag-only"] = "geometric"
     crank_nicolson: OffCentring = Field(
         CRANK_NICOLSON, description="interFoam's time scheme: Crank-Nicolson off-centring psi (0 = Euler, 1 = pure)")
+    solver: Solver = Field(SOLVER, description="OpenFOAM application: interFoam (MULES alpha advection) or "
+                                               "interIsoFoam (isoAdvector's geometric advection, a sharper surface)")
 
     @model_validator(mode="after")
     def _depth_below_top(self) -> Flume:

@@ -3,9 +3,10 @@
 Public API
 ----------
 ``run_wave_case(case_dir, ranks=1, log_path=None, progress=True) -> Path``
-    Run interFoam in ``case_dir``: serially, or with ``ranks`` > 1 MPI processes (decomposePar,
-    ``mpirun ... interFoam -parallel`` via :func:`orchestrator.environment.mpi_prefix`,
-    reconstructPar). Every tool's output is appended to ``log_path`` (default ``case_dir/log.interFoam``);
+    Run the case's application (controlDict's ``application``: interFoam, or interIsoFoam with
+    ``flume.solver``) in ``case_dir``: serially, or with ``ranks`` > 1 MPI processes (decomposePar,
+    ``mpirun ... SOLVER -parallel`` via :func:`orchestrator.environment.mpi_prefix`,
+    reconstructPar). Every tool's output is appended to ``log_path`` (default ``case_dir/log.SOLVER``);
     a failed or diverged run raises :class:`orchestrator.environment.SolverError` quoting the log's
     tail. A rich progress bar follows the simulated time (``progress=False`` for none, or pass a
     ``rich.progress.Progress`` to share one). Returns the log path.
@@ -29,10 +30,14 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from orchestrator.case_writing import WaveCase
 from orchestrator.environment import SolverError, mpi_prefix, run_logged
 
-SOLVER = "interFoam"
 TIME_LINE = re.compile(r"^Time = ([-+0-9.eE]+)\s*$")
 FAIL_PATTERNS = ("FOAM FATAL", "ERROR:", "Courant Number mean: nan")
 """Log lines that end a run as failed; the last one catches a blow-up that did not trap a signal."""
+
+
+def application(case_dir: Path) -> str:
+    """The OpenFOAM solver the case in ``case_dir`` names (controlDict's ``application``)."""
+    return str(FoamFile(Path(case_dir) / "system" / "controlDict")["application"])
 
 
 def simulated_time(line: str) -> float | None:
@@ -59,7 +64,8 @@ def run_wave_case(
     """Run the wave case in ``case_dir`` to its end time; see the module docstring."""
     case_dir = Path(case_dir).resolve()
     info = WaveCase.load(case_dir)
-    log = Path(log_path) if log_path is not None else case_dir / f"log.{SOLVER}"
+    solver = application(case_dir)
+    log = Path(log_path) if log_path is not None else case_dir / f"log.{solver}"
     if ranks < 1:
         raise ValueError(f"ranks = {ranks} must be >= 1")
 
@@ -68,7 +74,7 @@ def run_wave_case(
         context = nullcontext()
     elif progress:
         bar = Progress(
-            TextColumn("[bold]interFoam[/] t = {task.fields[t]:.3f} s / {task.total:.3g} s"),
+            TextColumn(f"[bold]{solver}[/] t = {{task.fields[t]:.3f}} s / {{task.total:.3g}} s"),
             BarColumn(),
             TimeElapsedColumn(),
             TimeRemainingColumn(),
@@ -79,7 +85,7 @@ def run_wave_case(
 
     with context:
         if bar is not None:
-            task = bar.add_task("interFoam", total=info.end_time, t=0.0)
+            task = bar.add_task(solver, total=info.end_time, t=0.0)
 
             def update(t: float) -> None:
                 bar.update(task, completed=min(t, info.end_time), t=t)
@@ -88,19 +94,20 @@ def run_wave_case(
         else:
             on_line = None
         if ranks == 1:
-            run_logged([SOLVER], case_dir, log, on_line=on_line, fail_patterns=FAIL_PATTERNS)
+            run_logged([solver], case_dir, log, on_line=on_line, fail_patterns=FAIL_PATTERNS)
         else:
             decompose = FoamFile(case_dir / "system" / "decomposeParDict")
             decompose["numberOfSubdomains"] = ranks
             decompose["coeffs"]["n"] = [ranks, 1, 1]
             run_logged(["decomposePar"], case_dir, log)
-            run_logged([*mpi_prefix(ranks), SOLVER, "-parallel"], case_dir, log, on_line=on_line, fail_patterns=FAIL_PATTERNS)
+            run_logged([*mpi_prefix(ranks), solver, "-parallel"], case_dir, log, on_line=on_line,
+                       fail_patterns=FAIL_PATTERNS)
             run_logged(["reconstructPar"], case_dir, log)
-    _check_finished(case_dir, info, log)
+    _check_finished(case_dir, info, log, solver)
     return log
 
 
-def _check_finished(case_dir: Path, info: WaveCase, log: Path) -> None:
+def _check_finished(case_dir: Path, info: WaveCase, log: Path, solver: str) -> None:
     """interFoam can exit 0 after stopping early (e.g. an end time never reached): check the time."""
     last = None
     for line in log.read_text(errors="replace").splitlines():
@@ -108,5 +115,5 @@ def _check_finished(case_dir: Path, info: WaveCase, log: Path) -> None:
         if t is not None:
             last = t
     if last is None or not math.isclose(last, info.end_time, rel_tol=1e-6, abs_tol=1e-9):
-        raise SolverError(f"{SOLVER} in {case_dir} stopped at t = {last} s before the end time {info.end_time} s; "
+        raise SolverError(f"{solver} in {case_dir} stopped at t = {last} s before the end time {info.end_time} s; "
                           f"see {log}")

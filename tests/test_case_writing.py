@@ -12,6 +12,7 @@ from foamlib import FoamFile
 from orchestrator.case_writing import (
     ALPHA_SOLVER,
     CASE_INFO,
+    ISOADVECTOR,
     KINEMATICS_SET,
     SURFACE_SET,
     THEORY_RANGES,
@@ -211,6 +212,18 @@ def test_time_scheme_is_written_as_set(tmp_path, psi, ddt, sub_cycles):
     # Crank-Nicolson's alpha cannot be sub-cycled in v1912; Euler keeps the template's two sub-cycles
     alpha = FoamFile(tmp_path / "case" / "system" / "fvSolution")["solvers"][ALPHA_SOLVER]
     assert alpha["nAlphaSubCycles"] == sub_cycles
+
+
+@pytest.mark.parametrize("solver", ["interFoam", "interIsoFoam"])
+def test_solver_is_the_application_with_its_alpha_controls(tmp_path, solver):
+    write_wave_case(make_case(flume={"solver": solver}), tmp_path / "case")
+    assert FoamFile(tmp_path / "case" / "system" / "controlDict")["application"] == solver
+    alpha = FoamFile(tmp_path / "case" / "system" / "fvSolution")["solvers"][ALPHA_SOLVER]
+    assert ("isoFaceTol" in alpha) == (solver == "interIsoFoam")
+    if solver == "interIsoFoam":
+        assert alpha["surfCellTol"] == ISOADVECTOR["surfCellTol"] and alpha["nAlphaSubCycles"] == 1
+    with pytest.raises(CaseError, match="solver"):
+        make_case(flume={"solver": "interPhaseChangeFoam"})
 
 
 def test_time_scheme_outside_its_range_is_refused():

@@ -31,19 +31,20 @@ COARSE = {
 MOUND = {**case_writing_test.MOUND, "height": 0.12, "crest_width": 0.3}
 
 
-def _case(mound: bool, form: str = "geometric"):
+def _case(mound: bool, form: str = "geometric", solver: str = "interFoam"):
     data = copy.deepcopy(COARSE)
     data["flume"]["porosity_model"] = form
+    data["flume"]["solver"] = solver
     if mound:
         data["mound"] = MOUND
     return parse_case(data)
 
 
-def _run(tmp_path_factory, mound: bool, form: str = "geometric") -> tuple[Kinematics, object]:
-    folder = tmp_path_factory.mktemp(f"mound-{form}" if mound else "open")
-    case = _case(mound, form)
+def _run(tmp_path_factory, mound: bool, form: str = "geometric", solver: str = "interFoam") -> tuple[Kinematics, object]:
+    folder = tmp_path_factory.mktemp(f"mound-{form}-{solver}" if mound else "open")
+    case = _case(mound, form, solver)
     write_wave_case(case, folder / "case")
-    run_wave_case(folder / "case", 1, folder / "log.interFoam", progress=False)
+    run_wave_case(folder / "case", 1, folder / f"log.{solver}", progress=False)
     return export_kinematics(folder / "case", case, folder / "kinematics.npz"), folder
 
 
@@ -202,6 +203,19 @@ def test_mound_slows_the_flow_inside_it(open_run, mound_run):
     assert mound_kin.t[0] >= _case(True).full_waves_time - 1e-9
     assert 0.0 < mound_kin.drift < 0.5
     assert record_continuity(mound_kin.U, mound_kin.alpha) <= 0.05
+
+
+@pytest.mark.slow
+def test_interIsoFoam_runs_the_porous_geometry_and_keeps_the_wave(tmp_path_factory):
+    # flume.solver = "interIsoFoam" on the staircase porosity mesh: the same waves over the mound as interFoam's
+    mound_kin, _ = _run(tmp_path_factory, mound=True)
+    iso_kin, folder = _run(tmp_path_factory, mound=True, solver="interIsoFoam")
+    assert (folder / "log.interIsoFoam").read_text().rstrip().endswith("End")
+    heights = [np.ptp(k.eta[k.surface_times >= k.t[0]], axis=0).mean() for k in (mound_kin, iso_kin)]
+    assert heights[1] == pytest.approx(heights[0], rel=0.05), heights
+    porous = iso_kin.porosity < 1
+    speeds = [np.linalg.norm(k.U, axis=-1)[:, porous].mean() for k in (mound_kin, iso_kin)]
+    assert speeds[1] == pytest.approx(speeds[0], rel=0.15), speeds
 
 
 @pytest.mark.slow

@@ -32,8 +32,8 @@ from foamlib import FoamCase, FoamFile
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from orchestrator import physics
-from orchestrator.case_writing import TEMPLATE, set_time_scheme
-from orchestrator.config import CRANK_NICOLSON, CaseError, Fluid, OffCentring
+from orchestrator.case_writing import TEMPLATE, set_solver, set_time_scheme
+from orchestrator.config import CRANK_NICOLSON, SOLVER, CaseError, Fluid, OffCentring, Solver
 from orchestrator.environment import run_logged
 from orchestrator.mesh import FlumeGrid, cell_volumes, porosity_classes, write_cell_zones, write_staircase
 from orchestrator.resistance import Form, porous_fv_options
@@ -90,6 +90,7 @@ class RunSection(_Section):
     max_courant: Annotated[float, Field(gt=0, le=1)] = 0.5
     # the wave flume's time scheme by default: the porous geometry must work under the scheme the waves use
     crank_nicolson: OffCentring = CRANK_NICOLSON
+    solver: Solver = SOLVER
     bound_cm: Positive = 1.5
 
     @model_validator(mode="after")
@@ -191,6 +192,7 @@ def write_case(cfg: Lin1998, case_dir: Path, porosity: np.ndarray | None = None)
         control["maxDeltaT"] = 0.01
         control["functions"] = {}
     set_time_scheme(case_dir, cfg.run.crank_nicolson)
+    set_solver(case_dir, cfg.run.solver)
     (case_dir / "case.foam").touch()
     return grid
 
@@ -220,12 +222,12 @@ def _new_folder(base: Path) -> Path:
 
 
 def run_lin1998(workdir: Path, cfg: Lin1998, porosity: np.ndarray | None = None) -> Figure:
-    """Write, run (serial interFoam) and score one dam break; the Figure's value is the RMS in cm."""
+    """Write, run (the serial solver of ``run.solver``) and score one dam break; the Figure's value is the RMS in cm."""
     case_dir = _new_folder(Path(workdir) / cfg.run.form)
     grid = write_case(cfg, case_dir, porosity)
     porosity = block_porosity(cfg, grid) if porosity is None else porosity
     started = time.perf_counter()
-    run_logged(["interFoam"], case_dir, case_dir / "log.interFoam", fail_patterns=FAIL_PATTERNS)
+    run_logged([cfg.run.solver], case_dir, case_dir / f"log.{cfg.run.solver}", fail_patterns=FAIL_PATTERNS)
     wall = time.perf_counter() - started
 
     case = FoamCase(case_dir)
@@ -243,7 +245,7 @@ def run_lin1998(workdir: Path, cfg: Lin1998, porosity: np.ndarray | None = None)
     rms_cm = 100 * math.sqrt(np.mean(np.concatenate(errors) ** 2))
     details = "\n".join([
         f"lin1998 ({cfg.run.form}, van Gent a = {cfg.block.a}, b = {cfg.block.b}, C_M = {cfg.block.c_m}; "
-        f"ddt Crank-Nicolson psi = {cfg.run.crank_nicolson:g}; {grid.n_cells} cells of {1000 * cfg.flume.cell:g} mm; {wall:.0f} s wall; run in {case_dir})",
+        f"{cfg.run.solver}, ddt Crank-Nicolson psi = {cfg.run.crank_nicolson:g}; {grid.n_cells} cells of {1000 * cfg.flume.cell:g} mm; {wall:.0f} s wall; run in {case_dir})",
         *lines,
         f"  largest water-volume change {mass:.1e}",
     ])
