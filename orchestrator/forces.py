@@ -351,7 +351,7 @@ class FlowField:
         data = np.concatenate([u, dudt, kin.alpha[..., None]], axis=-1).astype(float)
 
         porous = kin.porosity < 1.0
-        # A column porous up to its top row has no open water to read: no row is "open" there (nz - 1 + 1 = nz).
+        # open_from = nz in a column porous up to its top row: it has no open water to read.
         highest = np.where(porous.any(axis=0), kin.z.size - 1 - np.argmax(porous[::-1], axis=0), -1)
         return cls(float(kin.t[0]), step(kin.t), float(kin.t[-1] - kin.t[0]), float(kin.x[0]), step(kin.x),
                    float(kin.z[0]), step(kin.z), np.ascontiguousarray(data), highest + 1)
