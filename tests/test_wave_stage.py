@@ -17,6 +17,7 @@ from orchestrator.field_export import (export_kinematics, phase_average, record_
                                          surface_elevation,
                                          time_derivative)
 from orchestrator.kinematics import Kinematics
+from orchestrator.postprocessing import wave_coefficients
 from orchestrator.wave_run import run_wave_case, simulated_time
 from tests import test_case_writing as case_writing_test
 
@@ -207,15 +208,22 @@ def test_mound_slows_the_flow_inside_it(open_run, mound_run):
 
 @pytest.mark.slow
 def test_interIsoFoam_runs_the_porous_geometry_and_keeps_the_wave(tmp_path_factory):
-    # flume.solver = "interIsoFoam" on the staircase porosity mesh: the same waves over the mound as interFoam's
-    mound_kin, _ = _run(tmp_path_factory, mound=True)
-    iso_kin, folder = _run(tmp_path_factory, mound=True, solver="interIsoFoam")
-    assert (folder / "log.interIsoFoam").read_text().rstrip().endswith("End")
-    heights = [np.ptp(k.eta[k.surface_times >= k.t[0]], axis=0).mean() for k in (mound_kin, iso_kin)]
-    assert heights[1] == pytest.approx(heights[0], rel=0.05), heights
-    porous = iso_kin.porosity < 1
-    speeds = [np.linalg.norm(k.U, axis=-1)[:, porous].mean() for k in (mound_kin, iso_kin)]
-    assert speeds[1] == pytest.approx(speeds[0], rel=0.15), speeds
+    # flume.solver = "interIsoFoam" on the staircase porosity mesh: the incident wave at the mound, its reflection
+    # and the pore flow inside it as interFoam gives them (measured: H_i 0.0776 / 0.0789 m for H = 0.08 m, K_r 0.14 /
+    # 0.13, pore speed +5 %; what differs is the transmitted wave, K_t 1.10 / 0.84: README, *Wave generation*)
+    case = _case(True)
+    found = []
+    for solver in ("interFoam", "interIsoFoam"):
+        kin, folder = _run(tmp_path_factory, mound=True, solver=solver)
+        assert (folder / f"log.{solver}").read_text().rstrip().endswith("End")
+        found.append({**wave_coefficients(kin.surface_times, kin.eta_x, kin.eta, case.waves.period, case.flume.depth,
+                                          case.mound.trapezoid, since=case.full_waves_time,
+                                          end=case.flume.length - case.flume.sponge_length),
+                      "pore_speed": np.linalg.norm(kin.U, axis=-1)[:, kin.porosity < 1].mean()})
+    foam, iso = found
+    assert iso["incident_height"] == pytest.approx(case.waves.height, rel=0.05), found
+    assert iso["reflection"] == pytest.approx(foam["reflection"], abs=0.05), found
+    assert iso["pore_speed"] == pytest.approx(foam["pore_speed"], rel=0.15), found
 
 
 @pytest.mark.slow
