@@ -24,10 +24,11 @@ Positive = Annotated[float, Field(gt=0)]
 Fraction = Annotated[float, Field(gt=0, lt=1)]
 NonNegative = Annotated[float, Field(ge=0)]
 Length = Annotated[float, Field(gt=0, le=1000)]
-Solver = Literal["interFoam", "interIsoFoam"]
+"""A size in m: bounded so that no typo (1e9) reaches the mesher."""
 OffCentring = Annotated[float, Field(ge=0, le=1)]
 """A Crank-Nicolson off-centring psi: 0 = Euler, 1 = pure Crank-Nicolson."""
-"""A size in m: bounded so that no typo (1e9) reaches the mesher."""
+Solver = Literal["interFoam", "interIsoFoam"]
+"""The OpenFOAM applications a wave flume may run."""
 Count = Annotated[int, Field(gt=0, le=1_000_000)]
 """Particle counts: above a million LIGGGHTS needs days on this kind of machine (and the limits below refuse it)."""
 
