@@ -54,8 +54,15 @@ def open_run(tmp_path_factory):
     return _run(tmp_path_factory, mound=False)
 
 
+@pytest.fixture(scope="module")
+def geometric_run(tmp_path_factory):
+    return _run(tmp_path_factory, mound=True)
+
+
 @pytest.fixture(scope="module", params=["geometric", "drag-only"])
 def mound_run(tmp_path_factory, request):
+    if request.param == "geometric":
+        return request.getfixturevalue("geometric_run")
     return _run(tmp_path_factory, mound=True, form=request.param)
 
 
@@ -207,14 +214,14 @@ def test_mound_slows_the_flow_inside_it(open_run, mound_run):
 
 
 @pytest.mark.slow
-def test_interIsoFoam_runs_the_porous_geometry_and_keeps_the_wave(tmp_path_factory):
+def test_interIsoFoam_runs_the_porous_geometry_and_keeps_the_wave(tmp_path_factory, geometric_run):
     # flume.solver = "interIsoFoam" on the staircase porosity mesh: the incident wave at the mound, its reflection
     # and the pore flow inside it as interFoam gives them (measured: H_i 0.0776 / 0.0789 m for H = 0.08 m, K_r 0.14 /
     # 0.13, pore speed +5 %; what differs is the transmitted wave, K_t 1.10 / 0.84: README, *Wave generation*)
     case = _case(True)
     found = []
-    for solver in ("interFoam", "interIsoFoam"):
-        kin, folder = _run(tmp_path_factory, mound=True, solver=solver)
+    for solver, (kin, folder) in (("interFoam", geometric_run),
+                                  ("interIsoFoam", _run(tmp_path_factory, mound=True, solver="interIsoFoam"))):
         assert (folder / f"log.{solver}").read_text().rstrip().endswith("End")
         found.append({**wave_coefficients(kin.surface_times, kin.eta_x, kin.eta, case.waves.period, case.flume.depth,
                                           case.mound.trapezoid, since=case.full_waves_time,
