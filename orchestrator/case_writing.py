@@ -48,7 +48,7 @@ from foamlib import FoamFile
 from scipy.special import ellipk
 
 from orchestrator import physics
-from orchestrator.config import Case, CaseError, Mound, Waves
+from orchestrator.config import Case, CaseError, Mound, Solver, Waves
 from orchestrator.mesh import MIN_POROSITY, FlumeGrid, PorosityClass, porosity_classes, write_cell_zones, write_staircase
 from orchestrator.resistance import DarcyForchheimer, darcy_forchheimer_option, porous_fv_options
 from orchestrator.shipped import shipped
@@ -501,7 +501,7 @@ ISOADVECTOR = {"isoFaceTol": 1e-10, "surfCellTol": 1e-2, "nAlphaBounds": 3, "sna
 """interIsoFoam's alpha controls, those of v1912's own wave tutorial (interIsoFoam/waveExampleStreamFunction)."""
 
 
-def set_solver(case_dir: Path, solver: str) -> None:
+def set_solver(case_dir: Path, solver: Solver) -> None:
     """The OpenFOAM application of the case ``case_dir`` (controlDict's ``application``, which
     :func:`orchestrator.wave_run.run_wave_case` runs), with isoAdvector's alpha controls for interIsoFoam."""
     FoamFile(case_dir / "system" / "controlDict")["application"] = solver
