@@ -376,11 +376,18 @@ class Stages(Section):
         return tuple(float(v) for v in (value if isinstance(value, list) else [value] * self.count))
 
 
+RANK_KEYS = ("openfoam_ranks", "paired_openfoam_ranks", "liggghts_ranks")
+"""``[resources]`` keys that are MPI ranks of one solver process: each at most the cores a run may use."""
+
+
 class Resources(Section):
     """Processes per solver, and the limits on what a run may cost (estimated at validate, before
     anything runs; raise them for a bigger machine)."""
 
     openfoam_ranks: Annotated[int, Field(gt=0, le=1024)] = 1
+    paired_openfoam_ranks: Annotated[int, Field(gt=0, le=1024)] | None = Field(
+        None, description="ranks of each variant's own wave run where both variants run one at the same stage "
+        "(Monte Carlo on; with side_by_side they run at once; default: openfoam_ranks)")
     liggghts_ranks: Annotated[int, Field(gt=0, le=1024)] = 1
     memory_limit: Annotated[float, Field(gt=0, le=1e5)] = Field(8.0, description="GB of memory a run may use")
     disk_limit: Annotated[float, Field(gt=0, le=1e6)] = Field(20.0, description="GB a run folder may fill")
@@ -399,8 +406,8 @@ class Resources(Section):
         machine = os.cpu_count() or 1
         if self.cores is not None and self.cores > machine:
             raise ValueError(f"cores = {self.cores} is more than the {machine} cores of this machine")
-        for name in ("openfoam_ranks", "liggghts_ranks"):
-            if getattr(self, name) > self.core_budget:
+        for name in RANK_KEYS:
+            if (getattr(self, name) or 0) > self.core_budget:
                 where = f"resources.cores = {self.cores}" if self.cores else f"the {machine} cores of this machine"
                 raise ValueError(f"{name} = {getattr(self, name)} is more than {where} "
                                  "(oversubscribed ranks run slower than fewer ranks)")
@@ -469,6 +476,15 @@ class Case(Section):
             parts += [f"{self.mound.particle_count} particles, {self.dem_steps} DEM steps of {self.dem_timestep:.3g} s",
                       f"stages.output_interval = {stages.output_interval} s"]
         return "; ".join(parts)
+
+    def wave_ranks(self, stage: int) -> int:
+        """MPI ranks of a variant's wave run of stage ``stage`` (1-based): ``resources.paired_openfoam_ranks``
+        where both variants run their own (Monte Carlo on, past a shared stage-1 wave run), else
+        ``openfoam_ranks``. A rule of the case alone, so the ranks, and with them the result, never depend
+        on what ran beside the run (``side_by_side``, ``cores``)."""
+        r, mc = self.resources, self.monte_carlo
+        paired = mc.enabled and not (mc.shared_mound and stage == 1)
+        return (r.paired_openfoam_ranks or r.openfoam_ranks) if paired else r.openfoam_ranks
 
     @property
     def variant_names(self) -> tuple[str, ...]:

@@ -123,10 +123,10 @@ def porosity_from_particles(case: Case, particles: Path, folder: Path, kappa: fl
     return {"mean_porosity": field.mean_porosity, "kappa": field.kappa}
 
 
-def _waves(case: Case, porosity: np.ndarray, folder: Path, show_progress: bool = True,
+def _waves(case: Case, porosity: np.ndarray, folder: Path, ranks: int, show_progress: bool = True,
            label: str = "") -> dict[str, float | str]:
     info = write_wave_case(case, folder / "openfoam", porosity)
-    run_wave_case(folder / "openfoam", ranks=case.resources.openfoam_ranks, progress=show_progress)
+    run_wave_case(folder / "openfoam", ranks=ranks, progress=show_progress)
     kin = export_kinematics(folder / "openfoam", case, folder / RunLayout.KINEMATICS)
     if kin.drift > CONTINUITY_WARNING:
         span = "averaged wave periods" if case.waves.spectrum == "regular" else f"{case.waves.record_period:g} s sea"
@@ -134,7 +134,7 @@ def _waves(case: Case, porosity: np.ndarray, folder: Path, show_progress: bool =
         console.print(f"[yellow]warning{named}:[/] over the {span} the flow over the mound still changed by "
                       f"{kin.drift:.1%} of its largest speed (> {CONTINUITY_WARNING:.0%}; removed linearly from the "
                       "record): the waves are not yet steady, a longer stages.wave_duration helps")
-    return {"theory": info.theory, "frames": int(kin.t.size), "record_start": float(kin.t[0]),
+    return {"theory": info.theory, "ranks": ranks, "frames": int(kin.t.size), "record_start": float(kin.t[0]),
             "record_drift": kin.drift, "record_continuity": record_continuity(kin.U, kin.alpha)}
 
 
@@ -182,7 +182,7 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
     """
     case, layout = variant_case(run.case, variant), run.layout
     budget = budget or CoreBudget(case.resources.core_budget)
-    openfoam, liggghts = case.resources.openfoam_ranks, case.resources.liggghts_ranks
+    liggghts = case.resources.liggghts_ranks
 
     # monte_carlo.shared_mound: the random variant takes the constant variant's incipient mound (under its
     # own contacts, orchestrator.mound.share_mound), that mound's porosity and its stage-1 wave run.
@@ -237,9 +237,10 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
                              lambda folder: _shared(run, layout.stage(SHARED_FROM, 1, "waves"), folder,
                                                     RunLayout.KINEMATICS))
         else:
+            ranks = run.case.wave_ranks(stage)
             waves = run.step(layout.stage(variant, stage, "waves"),
-                             budget.step(openfoam,
-                                         lambda folder: _waves(stage_case, porosity, folder, show_progress, where),
+                             budget.step(ranks,
+                                         lambda folder: _waves(stage_case, porosity, folder, ranks, show_progress, where),
                                          label(f"{where}: wave run")))
         start, reference, remaining = particles, porosity_file, storm - elapsed
 

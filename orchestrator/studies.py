@@ -62,7 +62,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from orchestrator.config import Case, CaseError, case_file, parse_case, unit_of
+from orchestrator.config import RANK_KEYS, Case, CaseError, case_file, parse_case, unit_of
 from orchestrator.environment import SolverError, run_logged
 from orchestrator.runfolder import RunLayout, _write_json, compare
 
@@ -254,9 +254,9 @@ class Member:
 
 def _capped_ranks(case: dict[str, Any], cores: int) -> None:
     resources = case.setdefault("resources", {})
-    for key in ("openfoam_ranks", "liggghts_ranks"):
-        if isinstance(resources.get(key, 1), int):  # anything else: the case model names the error
-            resources[key] = min(resources.get(key, 1), cores)
+    for key in RANK_KEYS:
+        if isinstance(resources.get(key), int):  # absent: the default, 1; anything else: the case model names the error
+            resources[key] = min(resources[key], cores)
     if resources.get("side_by_side") is True:
         resources["cores"] = cores  # the two variants share the worker's cores, not the machine's
 
@@ -310,7 +310,7 @@ def members_of(study: Study, study_file: Path | None = None) -> list[Member]:
             member_id = point if seed is None else f"{point}-s{seed}"
             data["name"] = f"{study.name}-{member_id}"
             resources = data.get("resources", {})
-            over = [k for k in ("openfoam_ranks", "liggghts_ranks")
+            over = [k for k in RANK_KEYS
                     if isinstance(resources.get(k), int) and resources[k] > study.workers.cores]
             if over:
                 problems.append(f"member {member_id} {values}: resources.{over[0]} = {resources[over[0]]} "

@@ -157,6 +157,8 @@ BAD: list[tuple[str, dict, tuple[str, ...]]] = [
     # resources
     ("ranks-beyond-cores", {"resources.openfoam_ranks": 64}, ("openfoam_ranks = 64 is more than the",)),
     ("ranks-zero", {"resources.liggghts_ranks": 0}, ("resources.liggghts_ranks = 0",)),
+    ("paired-ranks-beyond-cores", {"resources.paired_openfoam_ranks": 64}, ("paired_openfoam_ranks = 64 is more than the",)),
+    ("paired-ranks-zero", {"resources.paired_openfoam_ranks": 0}, ("resources.paired_openfoam_ranks = 0",)),
     ("ranks-string", {"resources.openfoam_ranks": "2"}, ("resources.openfoam_ranks = '2'",)),
     ("ranks-beyond-run-cores", {"resources.cores": 1, "resources.openfoam_ranks": 2},
      ("openfoam_ranks = 2 is more than resources.cores = 1",)),

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import threading
+import tomllib
 import time
 from pathlib import Path
 
 import pytest
 
+from orchestrator.config import parse_case
+from orchestrator.shipped import shipped_cases
 from orchestrator.stages import CoreBudget
 
 
@@ -49,3 +52,22 @@ def test_a_labelled_step_says_when_it_starts_and_ends(capsys: pytest.CaptureFixt
     assert said[0] == "constant coefficients, stage 1: wave run on 2 cores ..."
     assert said[1].startswith("constant coefficients, stage 1: wave run done in ") and said[1].endswith(" s")
     assert CoreBudget(1).step(1, lambda folder: {})(tmp_path) and not capsys.readouterr().out, "an unlabelled step spoke"
+
+
+@pytest.mark.parametrize(("monte_carlo", "paired", "ranks"), [
+    ({"enabled": True, "shared_mound": True}, 1, (2, 1, 1)),     # stage 1 is one run, shared: alone on both cores
+    ({"enabled": True, "shared_mound": False}, 1, (1, 1, 1)),    # each variant its own run at every stage
+    ({"enabled": False}, 1, (2, 2, 2)),                          # one variant: never a pair
+    ({"enabled": True, "shared_mound": False}, None, (2, 2, 2)),  # no paired ranks given: openfoam_ranks
+])
+def test_wave_run_ranks_are_a_rule_of_the_case(monte_carlo: dict, paired: int | None, ranks: tuple[int, ...]) -> None:
+    """A wave run's ranks follow from the case and the stage alone, never from what ran beside it."""
+    data = tomllib.loads(shipped_cases()["demo"].read_text())
+    data["monte_carlo"].update(monte_carlo)
+    data["stages"]["count"] = 3
+    data["resources"].update(openfoam_ranks=2, paired_openfoam_ranks=paired, cores=2)
+    data["resources"] = {k: v for k, v in data["resources"].items() if v is not None}
+    case = parse_case(data)
+    assert tuple(case.wave_ranks(stage) for stage in (1, 2, 3)) == ranks
+    data["resources"]["side_by_side"] = not data["resources"].get("side_by_side", False)
+    assert tuple(parse_case(data).wave_ranks(stage) for stage in (1, 2, 3)) == ranks

@@ -13,9 +13,8 @@ from orchestrator.case_writing import write_wave_case
 from orchestrator.config import parse_case
 from orchestrator.environment import SolverError
 from orchestrator import physics
-from orchestrator.field_export import (export_kinematics, phase_average, record_continuity, record_window, remove_drift,
-                                         surface_elevation,
-                                         time_derivative)
+from orchestrator.field_export import (_read_set, export_kinematics, phase_average, record_continuity, record_window,
+                                         remove_drift, surface_elevation, time_derivative)
 from orchestrator.kinematics import Kinematics
 from orchestrator.postprocessing import wave_coefficients
 from orchestrator.wave_run import run_wave_case, simulated_time
@@ -149,6 +148,24 @@ def test_record_continuity_is_the_wrap_jump_over_the_water():
     assert record_continuity(U, alpha) == pytest.approx(0.1 / 1.1)
     alpha[:, 0, 0] = 0.0                                   # the jump is in the air: ignored
     assert record_continuity(U, alpha) == 0.0
+
+
+def test_a_raw_set_file_lands_on_its_grid_and_a_gap_is_named(tmp_path):
+    """OpenFOAM's raw set format ("x \\ty \\tz \\tvalues", in any order) onto the (nz, nx) grid; a grid
+    point the set missed, or an empty file, is an error naming the file (never NaN in the record)."""
+    xs, zs = np.array([0.0, 0.1, 0.2]), np.array([0.05, 0.15])
+    rows = [(x, 0.0, z, 10 * i + k, -k) for k, z in enumerate(zs) for i, x in enumerate(xs)]
+    path = tmp_path / "grid_U.xy"
+    path.write_text("".join(" \t".join(f"{v:.8g}" for v in row) + "\n" for row in reversed(rows)))
+    grid = _read_set(path, xs, zs, 2)
+    assert grid.shape == (2, 3, 2)
+    assert np.array_equal(grid[..., 0], [[0, 10, 20], [1, 11, 21]]) and np.array_equal(grid[1, :, 1], [-1, -1, -1])
+    path.write_text("".join(" \t".join(f"{v:.8g}" for v in row) + "\n" for row in rows[1:]))
+    with pytest.raises(ValueError, match="grid_U.xy: 1 of 6 grid points not sampled"):
+        _read_set(path, xs, zs, 2)
+    path.write_text("")
+    with pytest.raises(ValueError, match="grid_U.xy: an empty sampled field"):
+        _read_set(path, xs, zs, 2)
 
 
 @pytest.mark.slow
