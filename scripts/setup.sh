@@ -23,8 +23,14 @@ want="$(sha256sum "$here/pyproject.toml" | cut -c1-16)"
 if [ ! -x "$venv/bin/vofdem" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "vofdem setup: building $venv" >&2
   python3 -m venv "$venv"
-  "$venv/bin/pip" install -q --upgrade pip >&2
-  "$venv/bin/pip" install -q -e "$here[test]" >&2
+  # The build's own chatter (setuptools lists the shipped cases' folders as would-be packages) goes to a
+  # log, shown only when the install fails.
+  log="$venv/install.log"
+  if ! { "$venv/bin/pip" install -q --upgrade pip && "$venv/bin/pip" install -q -e "$here[test]"; } >"$log" 2>&1; then
+    echo "vofdem setup: pip install failed; the end of $log:" >&2
+    tail -n 40 "$log" >&2
+    exit 1
+  fi
   echo "$want" > "$stamp"
 fi
 # The C++ shim behind the DEM force coupling (fix external pf/callback); a no-op once built.

@@ -187,13 +187,14 @@ def test_shared_mound_runs_one_mound_build_and_one_first_wave_run_for_both_varia
 @pytest.mark.slow
 def test_variants_side_by_side_run_their_own_mounds_and_waves_at_once(tmp_path: Path) -> None:
     """Two chains of one-rank steps on two cores: both mound builds and both wave runs at the same time
-    (no step waits for a core), every step complete."""
+    (no step waits for a core), every step complete. The wave runs take paired_openfoam_ranks, not the
+    two ranks a wave run alone would."""
     from tests.test_config import write_case
     from tests.test_pipeline import finish, vofdem_run
 
     data = tomllib.loads((ROOT / "cases" / "tiny" / "case.toml").read_text())
     data["monte_carlo"].update(enabled=True, shared_mound=False)
-    data["resources"].update(openfoam_ranks=1, liggghts_ranks=1, side_by_side=True, cores=2)
+    data["resources"].update(openfoam_ranks=2, paired_openfoam_ranks=1, liggghts_ranks=1, side_by_side=True, cores=2)
     (tmp_path / "case").mkdir()
     out = tmp_path / "run"
     text = finish(vofdem_run(write_case(tmp_path / "case", data), out))
@@ -201,4 +202,5 @@ def test_variants_side_by_side_run_their_own_mounds_and_waves_at_once(tmp_path: 
     journal = json.loads((out / "journal.json").read_text())
     for variant in ("constant", "random"):
         assert {f"{variant}/mound", f"{variant}/stage-1/waves", f"{variant}/stage-1/dem"} <= journal.keys()
+        assert journal[f"{variant}/stage-1/waves"]["ranks"] == 1
         assert journal[f"{variant}/stage-1/waves"]["waited"] < 1, "a one-rank wave run waited with a core free"
