@@ -255,7 +255,7 @@ class Member:
 def _capped_ranks(case: dict[str, Any], cores: int) -> None:
     resources = case.setdefault("resources", {})
     for key in RANK_KEYS:
-        if isinstance(resources.get(key), int):  # absent: the default, 1; anything else: the case model names the error
+        if isinstance(resources.get(key), int):  # absent: its default; anything else: the case model names the error
             resources[key] = min(resources[key], cores)
     if resources.get("side_by_side") is True:
         resources["cores"] = cores  # the two variants share the worker's cores, not the machine's
