@@ -98,7 +98,7 @@ def run_height(workdir: Path, mounds: RunFolder, base: Case, height: float) -> l
     porosity = run.step("porosity", lambda folder: porosity_from_particles(first, _incipient(mounds, SEEDS[0]),
                                                                            folder, kappa=None))
     n = PorosityField.load(porosity / RunLayout.POROSITY).porosity
-    waves = run.step("waves", lambda folder: _waves(first, n, folder))
+    waves = run.step("waves", lambda folder: _waves(first, n, folder, first.wave_ranks(1)))
     incident = incident_height(first, waves / RunLayout.KINEMATICS)
     rows = []
     for seed in SEEDS:
