@@ -6,7 +6,7 @@ ranks, 1 LIGGGHTS rank, the variants side by side), and the computing time of ea
 journal.json: side by side, the steps' times add up to more than the wall time. ``--shared-mound`` runs it with
 ``monte_carlo.shared_mound = true`` (the random variant starts from the constant variant's mound and
 shares its stage-1 wave run: one mound build and one wave run fewer), the lever the paper itself used.
-``--keep DIR`` keeps the run folder there. Costs ~35 min of both cores (33.8 measured). Last line: ``minutes: X``
+``--keep DIR`` keeps the run folder there. Costs 25-45 min of both cores (25.1 measured last). Last line: ``minutes: X``
 (aim <= 15).
 """
 
