@@ -67,21 +67,23 @@ CELLS_PER_WAVELENGTH = 80
 """``flume.dx = "auto"``: cells per linear wavelength. At COURANT = 0.2 and 80 per L the settled wave matrix
 (``vofdem verify waves``) keeps every wave within 5 % of its height and changes it by 0.15-1.25 % per wavelength
 (README, *Wave generation*), where at Courant 0.5 it lost up to 12.8 % and 5.7 % per wavelength at 120 per L."""
-PROPAGATION_LOSS: dict[float, dict[int, dict[tuple[float, float], float]]] = {
-    0.2: {
+Setting = tuple[float, float]
+"""(``flume.crank_nicolson`` psi, ``flume.courant``): the interFoam settings the wave matrix was measured under."""
+PROPAGATION_LOSS: dict[Setting, dict[int, dict[tuple[float, float], float]]] = {
+    (0.3, 0.2): {
         80: {(0.5, 0.01): 0.97, (0.5, 0.02): 0.79, (1, 0.02): 0.78, (1, 0.04): 0.63, (2, 0.02): 1.25,
              (2, 0.05): 0.15},
     },
-    0.5: {
+    (0.3, 0.5): {
         80: {(0.5, 0.01): 2.50, (0.5, 0.02): 3.03, (1, 0.02): 4.77, (1, 0.04): 3.35, (2, 0.02): 5.32, (2, 0.05): 6.43},
         120: {(0.5, 0.01): 1.05, (0.5, 0.02): 0.66, (1, 0.02): 2.88, (1, 0.04): 1.83, (2, 0.02): 5.68, (2, 0.05): 1.43},
     },
 }
-"""Courant number -> cells per wavelength -> {(kh, H/L) of a wave-matrix row: |change of its height| per
-wavelength, in %}: the wave matrix of ``vofdem verify waves`` (8 cells per H, interFoam with Crank-Nicolson
-psi = 0.3) over the settled train, 9 periods after its nominal arrival at the sponge (README, *Wave generation*;
-each entry by ``scripts/propagation_loss.py CELLS --set courant=CO``): what the case check expects a wave to lose
-(or gain) per wavelength."""
+"""(Crank-Nicolson psi, Courant number) -> cells per wavelength -> {(kh, H/L) of a wave-matrix row: |change of
+its height| per wavelength, in %}: the wave matrix of ``vofdem verify waves`` (8 cells per H, interFoam) over the
+settled train, 9 periods after its nominal arrival at the sponge (README, *Wave generation*; each entry by
+``scripts/propagation_loss.py CELLS --set crank_nicolson=PSI --set courant=CO``): what the case check expects a
+wave to lose (or gain) per wavelength."""
 PROPAGATION_BOUND = 5.0
 """Largest change of the wave height, in %, between the inlet and the structure (the wave matrix's bound)."""
 
@@ -94,13 +96,13 @@ def _bracket(kh: float) -> tuple[float, ...]:
     return tuple(sorted({below[-1] if below else rows[0], above[0] if above else rows[-1]}))
 
 
-def propagation_loss(kh: float, cells_per_wavelength: int, courant: float = COURANT) -> float:
+def propagation_loss(kh: float, cells_per_wavelength: int, setting: Setting = (CRANK_NICOLSON, COURANT)) -> float:
     """What a wave of ``kh`` is expected to lose (or gain) per wavelength, in %, at PROPAGATION_LOSS's
-    ``courant`` and ``cells_per_wavelength``: the worst |change| the wave matrix measured there among its rows of
-    the kh values either side of ``kh`` (every steepness: the case check does not credit a wave for being lower
-    or steeper)."""
+    ``setting`` (psi, Courant) and ``cells_per_wavelength``: the worst |change| the wave matrix measured there
+    among its rows of the kh values either side of ``kh`` (every steepness: the case check does not credit a wave
+    for being lower or steeper)."""
     near = _bracket(kh)
-    return max(loss for (k, _), loss in PROPAGATION_LOSS[courant][cells_per_wavelength].items() if k in near)
+    return max(loss for (k, _), loss in PROPAGATION_LOSS[setting][cells_per_wavelength].items() if k in near)
 MONTE_CARLO_SIGMAS = 3.0
 """Stiffness samples are clipped at mean * (1 + 3 beta); the time-step check uses that bound."""
 MAX_STONE_FILL = 10.0
@@ -690,11 +692,11 @@ class Case(Section):
     def _check_propagation(self, length: float, where: str) -> None:
         """Refuse a ``flume.dx`` at which the wave matrix lost more than PROPAGATION_BOUND % over the distance
         from the inlet to the structure (the mound's toe; without a mound the sponge). Only the settings the
-        matrix measured are judged: interFoam, the default Crank-Nicolson, a Courant number PROPAGATION_LOSS
-        holds, 8 or more cells per H."""
+        matrix measured are judged: interFoam, a Crank-Nicolson psi and Courant number PROPAGATION_LOSS holds,
+        8 or more cells per H."""
         flume = self.flume
-        if (not flume.check_propagation or flume.courant not in PROPAGATION_LOSS
-                or (flume.solver, flume.crank_nicolson) != (SOLVER, CRANK_NICOLSON)):
+        setting = (flume.crank_nicolson, flume.courant)
+        if not flume.check_propagation or setting not in PROPAGATION_LOSS or flume.solver != SOLVER:
             return
         reach, target = ((self.mound.toe, "the mound's toe") if self.mound is not None
                          else (flume.length - flume.sponge_length, "the sponge"))
@@ -702,18 +704,18 @@ class Case(Section):
         cells = length / flume.dx
         kh = 2 * math.pi * flume.depth / length
 
-        def keeps(courant: float) -> tuple[dict[int, float], list[int], bool]:
-            losses = {n: propagation_loss(kh, n, courant) for n in sorted(PROPAGATION_LOSS[courant])}
+        def keeps(setting: Setting) -> tuple[dict[int, float], list[int], bool]:
+            losses = {n: propagation_loss(kh, n, setting) for n in sorted(PROPAGATION_LOSS[setting])}
             measured = [n for n in losses if n <= cells * (1 + 1e-9)]
             return losses, measured, bool(measured) and losses[measured[-1]] * wavelengths <= PROPAGATION_BOUND
 
-        losses, measured, kept = keeps(flume.courant)
+        losses, measured, kept = keeps(setting)
         if kept:
             return
         enough = [n for n, loss in losses.items() if loss * wavelengths <= PROPAGATION_BOUND]
         finest = max(losses)
         rows = f"its rows of kh {' and '.join(f'{k:g}' for k in _bracket(kh))} (this wave: kh = {kh:.2f})"
-        at = f"Courant {flume.courant:g}"
+        at = f"Courant {flume.courant:g} and psi = {flume.crank_nicolson:g}"
         found = (f"the wave matrix (vofdem verify waves) changed {rows} by up to {losses[measured[-1]]:g} % of the "
                  f"height per wavelength at {measured[-1]} per L and {at}, {losses[measured[-1]] * wavelengths:.1f} % "
                  f"over the {wavelengths:.2f} L from the inlet to {target} (bound {PROPAGATION_BOUND:g} %)"
@@ -723,7 +725,11 @@ class Case(Section):
                 f"no resolution it measured keeps the wave ({losses[finest]:g} % per wavelength at {finest} per L "
                 f"for {rows}): {target} must stand within {PROPAGATION_BOUND / losses[finest] * length:.3g} m of "
                 f"the inlet")
-        other = [f"flume.courant = {co:g}" for co in sorted(PROPAGATION_LOSS) if co != flume.courant and keeps(co)[2]]
+        def named(other: Setting) -> str:
+            keys = zip(("flume.crank_nicolson", "flume.courant"), other, setting)
+            return " and ".join(f"{key} = {new:g}" for key, new, old in keys if new != old)
+
+        other = [named(s) for s in sorted(PROPAGATION_LOSS) if s != setting and keeps(s)[2]]
         raise ValueError(
             f"flume.dx = {flume.dx:.4g} m is too coarse for {where}: {cells:.0f} cells per wavelength L = "
             f"{length:.3f} m; {found}: {need} (or {', or '.join([*other, 'flume.check_propagation = false'])})"

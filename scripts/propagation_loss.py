@@ -1,6 +1,7 @@
 """One entry of the case check's table, orchestrator.config.PROPAGATION_LOSS: the wave matrix of
 ``vofdem verify waves`` run with CELLS cells per wavelength along the flume (8 per H), and each of its waves'
-|change of height per wavelength| over the settled window, printed as the entry to paste.
+|change of height per wavelength| over the settled window, printed as the entry to paste under its
+(Crank-Nicolson psi, Courant number).
 
     .venv/bin/python scripts/propagation_loss.py CELLS --workdir DIR [--set KEY=VALUE ...] [--waves NAME ...]
                                                  [--per-height N]
@@ -45,7 +46,8 @@ def main() -> None:
               f"(4 periods before: {before['height_error']:+6.2f} %, {before['decay']:+6.2f} %)")
     if all(w.name in windows for w in MATRIX):
         entry = ", ".join(f"({w.kh:g}, {w.steepness:g}): {abs(windows[w.name][0]['decay']):.2f}" for w in MATRIX)
-        print(f"{args.cells}: {{{entry}}},")
+        flume = rows[MATRIX[0].name].flume
+        print(f"({flume.crank_nicolson:g}, {flume.courant:g}): {{{args.cells}: {{{entry}}}}},")
 
 
 if __name__ == "__main__":

@@ -77,16 +77,16 @@ def test_auto_resolution_follows_the_shortest_and_lowest_stage_waves() -> None:
 def test_the_propagation_check_judges_a_wave_by_the_matrix_rows_either_side_of_its_kh() -> None:
     from orchestrator.config import PROPAGATION_LOSS, propagation_loss
 
-    for courant, tables in PROPAGATION_LOSS.items():
+    for setting, tables in PROPAGATION_LOSS.items():
         for cells, table in tables.items():
             def worst(*kh: float) -> float:
                 return max(loss for (k, _), loss in table.items() if k in kh)
 
-            assert propagation_loss(0.7, cells, courant) == worst(0.5, 1.0)     # between rows: both, every steepness
-            assert propagation_loss(1.0, cells, courant) == worst(1.0)          # on a row
-            assert propagation_loss(3.0, cells, courant) == worst(2.0)          # beyond the matrix: its end row
-            assert propagation_loss(0.2, cells, courant) == worst(0.5)
-    # the same six waves at each resolution and Courant number
+            assert propagation_loss(0.7, cells, setting) == worst(0.5, 1.0)     # between rows: both, every steepness
+            assert propagation_loss(1.0, cells, setting) == worst(1.0)          # on a row
+            assert propagation_loss(3.0, cells, setting) == worst(2.0)          # beyond the matrix: its end row
+            assert propagation_loss(0.2, cells, setting) == worst(0.5)
+    # the same six waves at each resolution, psi and Courant number
     assert len({frozenset(t) for tables in PROPAGATION_LOSS.values() for t in tables.values()}) == 1
 
 
@@ -111,12 +111,13 @@ def test_a_flume_that_loses_the_wave_before_the_mound_is_refused(tmp_path: Path,
     assert load_case(write_case(tmp_path, data)).flume.dx == pytest.approx(length / cells)
 
 
-def test_a_courant_number_the_matrix_did_not_measure_is_not_judged(tmp_path: Path) -> None:
+@pytest.mark.parametrize("setting", [{"flume__courant": 0.3}, {"flume__crank_nicolson": 0.5}])
+def test_a_setting_the_matrix_did_not_measure_is_not_judged(tmp_path: Path, setting) -> None:
     from orchestrator import physics
 
     length = physics.wavelength(BASE["waves"]["period"], BASE["flume"]["depth"])
-    data = edited(flume__dx=length / 60, flume__courant=0.3)
-    assert load_case(write_case(tmp_path, data)).flume.courant == 0.3
+    case = load_case(write_case(tmp_path, edited(flume__dx=length / 60, **setting)))
+    assert case.flume.dx == pytest.approx(length / 60)
 
 
 def test_missing_key(tmp_path: Path) -> None:

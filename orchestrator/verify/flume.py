@@ -162,8 +162,9 @@ class MatrixWave:
              cells_per_height: float | None = None) -> Case:
         """``base`` (the empty-flume case) resized to this wave, its cells chosen by the case's own "auto" rule
         (orchestrator.config.CELLS_PER_WAVELENGTH, CELLS_PER_WAVE_HEIGHT), or L / ``cells_per_wavelength`` along
-        the flume and H / ``cells_per_height`` up it; the propagation check is off, as what it judges is
-        measured here."""
+        the flume and H / ``cells_per_height`` up it (the same arithmetic as the "auto" rule's, so that a probe at
+        the default resolution is the very case ``vofdem verify waves`` runs); the propagation check is off, as
+        what it judges is measured here."""
         h = MATRIX_DEPTH
         k = self.kh / h
         length = 2 * math.pi / k
@@ -174,7 +175,8 @@ class MatrixWave:
         data["flume"].update(length=MATRIX_LENGTH * length, sponge_length=length, depth=h,
                              height=h + 2 * height + 0.05,
                              dz=height / cells_per_height if cells_per_height else "auto",
-                             dx=length / cells_per_wavelength if cells_per_wavelength else "auto",
+                             dx=physics.wavelength(period, h) / cells_per_wavelength if cells_per_wavelength
+                             else "auto",
                              check_propagation=False)
         data["waves"].update(height=height, period=period, ramp_time=2 * period)
         data["stages"].update(export_interval=period / FRAMES_PER_PERIOD)
