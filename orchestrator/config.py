@@ -689,6 +689,21 @@ class Case(Section):
                 f"need >= {CELLS_PER_WAVE_HEIGHT} (dz <= {wave.height / CELLS_PER_WAVE_HEIGHT:.4g} m)"
             )
 
+    @property
+    def unjudged_propagation(self) -> str | None:
+        """Why the case check cannot judge the wave's propagation to the structure (a setting the wave matrix did
+        not measure), or None: judged, or turned off by ``flume.check_propagation = false``."""
+        flume = self.flume
+        if not flume.check_propagation:
+            return None
+        if flume.solver != SOLVER:
+            return f"flume.solver = {flume.solver!r}: the wave matrix measured {SOLVER} only"
+        if (flume.crank_nicolson, flume.courant) not in PROPAGATION_LOSS:
+            measured = ", ".join(f"psi = {psi:g} at Courant {co:g}" for psi, co in sorted(PROPAGATION_LOSS))
+            return (f"flume.crank_nicolson = {flume.crank_nicolson:g} at flume.courant = {flume.courant:g}: the wave "
+                    f"matrix measured {measured}")
+        return None
+
     def _check_propagation(self, length: float, where: str) -> None:
         """Refuse a ``flume.dx`` at which the wave matrix lost more than PROPAGATION_BOUND % over the distance
         from the inlet to the structure (the mound's toe; without a mound the sponge). Only the settings the
@@ -696,7 +711,7 @@ class Case(Section):
         8 or more cells per H."""
         flume = self.flume
         setting = (flume.crank_nicolson, flume.courant)
-        if not flume.check_propagation or setting not in PROPAGATION_LOSS or flume.solver != SOLVER:
+        if not flume.check_propagation or self.unjudged_propagation is not None:
             return
         reach, target = ((self.mound.toe, "the mound's toe") if self.mound is not None
                          else (flume.length - flume.sponge_length, "the sponge"))

@@ -269,6 +269,9 @@ def run_case(case_path: Path, out: Path, variants: tuple[Variant, ...] | None = 
              force: bool = False, show_progress: bool = True) -> tuple[RunFolder, list[StageOutputs]]:
     """``vofdem run``: every stage of every variant of the case, resumable in ``out``, under its lock."""
     with RunFolder.open(out, case_path, force=force) as run:
+        if (why := run.case.unjudged_propagation) is not None:
+            console.print(f"[yellow]warning:[/] what the flume loses of the wave before the mound is not judged: "
+                          f"{why} (README, The resolution a case gets)", highlight=False)
         chains = variants or variants_of(run.case)
         if run.case.resources.side_by_side and len(chains) == 2:
             outputs = _side_by_side(run, chains)

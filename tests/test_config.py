@@ -118,6 +118,11 @@ def test_a_setting_the_matrix_did_not_measure_is_not_judged(tmp_path: Path, sett
     length = physics.wavelength(BASE["waves"]["period"], BASE["flume"]["depth"])
     case = load_case(write_case(tmp_path, edited(flume__dx=length / 60, **setting)))
     assert case.flume.dx == pytest.approx(length / 60)
+    key, value = next(iter(setting.items()))
+    assert f"{key.replace('__', '.')} = {value:g}" in case.unjudged_propagation     # vofdem run warns with it
+    assert "psi = 0.3 at Courant 0.2" in case.unjudged_propagation
+    assert load_case(ROOT / "cases" / "demo").unjudged_propagation is None                      # judged
+    assert load_case(ROOT / "cases" / "kim2008").unjudged_propagation is None                   # turned off
 
 
 def test_missing_key(tmp_path: Path) -> None:
