@@ -126,14 +126,31 @@ def stability_numbers(height: float, period: float, rho_p: float, rho: float, dn
     return {"stability_number": ns, "stability_number_spectral": ns * s_op ** (-1.0 / 3.0), "steepness_op": s_op}
 
 
-def gauge_heights(eta: np.ndarray, t: np.ndarray, period: float, periods: int) -> np.ndarray:
-    """Mean crest-to-trough height per period over the last ``periods`` periods; eta shaped (nt, ng)."""
+def _last_periods(eta: np.ndarray, t: np.ndarray, period: float, periods: int) -> np.ndarray:
+    """The last ``periods`` whole periods of ``eta`` (nt, ng), shaped (periods, samples per period, ng)."""
     dt = float(t[1] - t[0])
     per = int(round(period / dt))
     if per * periods > t.size:
         raise ValueError(f"the run holds {t.size * dt:.3g} s, the analysis needs {periods} periods of {period} s")
-    window = eta[-per * periods :].reshape(periods, per, -1)
+    return eta[-per * periods :].reshape(periods, per, -1)
+
+
+def gauge_heights(eta: np.ndarray, t: np.ndarray, period: float, periods: int) -> np.ndarray:
+    """Mean crest-to-trough height per period over the last ``periods`` periods; eta shaped (nt, ng)."""
+    window = _last_periods(eta, t, period, periods)
     return (window.max(axis=1) - window.min(axis=1)).mean(axis=0)
+
+
+def first_harmonic_heights(eta: np.ndarray, t: np.ndarray, period: float, periods: int) -> np.ndarray:
+    """Twice the amplitude of each gauge's first harmonic, 2 |2/N sum eta e^(-i omega t)| over the last ``periods``
+    periods (H of a linear wave); eta shaped (nt, ng). A free second harmonic beating with the bound one (both at
+    2 omega, at different wavenumbers) moves a shallow wave's crest-to-trough height along the flume without any
+    loss; it leaves the first harmonic, which carries the wave, as it is."""
+    window = _last_periods(eta, t, period, periods)
+    flat = window.reshape(-1, window.shape[-1])
+    times = t[-flat.shape[0]:]
+    phase = np.exp(-2j * math.pi * times / period)[:, None]
+    return 4 * np.abs((flat * phase).mean(axis=0))
 
 
 def standing_fit(x: np.ndarray, heights: np.ndarray, wavenumber: float) -> tuple[float, float]:

@@ -408,3 +408,25 @@ def test_height_decay_is_told_apart_from_a_partial_standing_wave(loss):
     x = np.linspace(1.25, 7.5, 126)   # 2.5 wavelengths: the modulation does not average out
     heights = incident * (1 - loss * (x - 1.25)) * (1 + kr * np.cos(2 * k * x + 0.7))
     assert height_decay(x, heights, k) == pytest.approx(loss * incident / heights.mean(), abs=2e-4)
+
+
+@pytest.mark.parametrize("loss", [0.0, 0.02])
+def test_the_first_harmonic_tells_a_loss_from_a_free_harmonics_beat(loss):
+    from orchestrator.postprocessing import first_harmonic_heights, gauge_heights, height_decay
+
+    # a shallow nonlinear wave (kh 0.5 on h = 0.4 m): a bound second harmonic, and a free one at 2 omega with its
+    # own wavenumber, which beats with it over 2 pi / (k2 - 2k) = 3.6 L; the fitted stretch is half a beat
+    period, depth = 2.64, 0.4
+    k = 0.5 / depth
+    k2 = 2.85                                                  # omega^2 = g k tanh(k h) at 2 omega
+    t = np.arange(1, 4 * 264 + 1) * period / 264
+    x = np.linspace(0.5, 3.0, 101) * 2 * np.pi / k
+    phase = k * x[None, :] - 2 * np.pi / period * t[:, None]
+    free = k2 * x[None, :] - 4 * np.pi / period * t[:, None] + 2.4
+    eta = (1 - loss * k * x[None, :] / (2 * np.pi)) * (0.044 * np.cos(phase) + 0.016 * np.cos(2 * phase)
+                                                      + 0.0025 * np.cos(free))
+    first = height_decay(x, first_harmonic_heights(eta, t, period, 4), k) * 2 * np.pi / k
+    crest = height_decay(x, gauge_heights(eta, t, period, 4), k) * 2 * np.pi / k
+    assert first == pytest.approx(loss, abs=0.001)             # the first harmonic sees the loss, not the beat
+    assert first_harmonic_heights(eta, t, period, 4)[0] == pytest.approx(2 * 0.044 * (1 - loss / 2), rel=1e-3)
+    assert abs(crest - loss) > 0.005                           # the crest-to-trough height moves with the beat
