@@ -63,16 +63,21 @@ interIsoFoam under Crank-Nicolson psi = 0.3 kept +1.08 % of the height but grew 
 interFoam kept -1.9 % and 0.10 %, at 1.4x the wall time."""
 CELLS_PER_WAVE_HEIGHT = 8
 """Fewest vertical cells over one wave height that resolve the free surface; ``flume.dz = "auto"`` takes it."""
-CELLS_PER_WAVELENGTH = 80
-"""``flume.dx = "auto"``: cells per linear wavelength. At COURANT = 0.2 and 80 per L the settled wave matrix
-(``vofdem verify waves``) keeps every wave within 5 % of its height and changes it by 0.15-1.25 % per wavelength
-(README, *Wave generation*), where at Courant 0.5 it lost up to 12.8 % and 5.7 % per wavelength at 120 per L."""
+CELLS_PER_WAVELENGTH = 120
+"""``flume.dx = "auto"``: cells per linear wavelength. At COURANT = 0.2 and psi = 0.3, 120 per L keeps every wave of
+the settled wave matrix (``vofdem verify waves``) within 3.1 % of its height and changes every one but kh 0.5,
+H/L 0.02 by at most 0.95 % per wavelength; that wave's crest-to-trough height grows 1.06 % per wavelength with a free
+second harmonic's beat while its first harmonic loses 0.97 % (README, *The matrix at 120 per L*). At 80 per L the
+low short wave (kh 2, H/L 0.02) grew 1.25 % per wavelength, its first harmonic with it; at Courant 0.5 and 120 per L
+the matrix lost up to 12.8 % of the height and 5.7 % per wavelength."""
 Setting = tuple[float, float]
 """(``flume.crank_nicolson`` psi, ``flume.courant``): the interFoam settings the wave matrix was measured under."""
 PROPAGATION_LOSS: dict[Setting, dict[int, dict[tuple[float, float], float]]] = {
     (0.3, 0.2): {
         80: {(0.5, 0.01): 0.97, (0.5, 0.02): 0.79, (1, 0.02): 0.78, (1, 0.04): 0.63, (2, 0.02): 1.25,
              (2, 0.05): 0.15},
+        120: {(0.5, 0.01): 0.95, (0.5, 0.02): 1.06, (1, 0.02): 0.35, (1, 0.04): 0.63, (2, 0.02): 0.01,
+              (2, 0.05): 0.76},
     },
     (0.3, 0.5): {
         80: {(0.5, 0.01): 2.50, (0.5, 0.02): 3.03, (1, 0.02): 4.77, (1, 0.04): 3.35, (2, 0.02): 5.32, (2, 0.05): 6.43},

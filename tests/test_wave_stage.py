@@ -387,8 +387,9 @@ def test_the_wave_matrix_spans_the_waves_a_study_asks_for():
         assert case.flume.length - case.flume.sponge_length >= 3 * regime.wavelength - 1e-9
         assert case.waves.height / case.flume.dz == pytest.approx(CELLS_PER_WAVE_HEIGHT)
         assert regime.wavelength / case.flume.dx == pytest.approx(CELLS_PER_WAVELENGTH)
-        finer = row.case(load_case(CASE), 120, 12).flume          # a probe's resolution, given per L and per H
-        assert (regime.wavelength / finer.dx, case.waves.height / finer.dz) == pytest.approx((120, 12))
+        probe = row.case(load_case(CASE), 100, 12).flume          # a probe's resolution, given per L and per H
+        assert (regime.wavelength / probe.dx, case.waves.height / probe.dz) == pytest.approx((100, 12))
+        assert row.case(load_case(CASE), CELLS_PER_WAVELENGTH, CELLS_PER_WAVE_HEIGHT) == case   # the probe is the case
         arrival = case.waves.ramp_time + (case.flume.length - case.flume.sponge_length) / physics.group_velocity(
             case.waves.period, case.flume.depth)                 # the analysis window starts after the front
         assert case.wave_time - ANALYSIS_PERIODS * case.waves.period >= arrival + SETTLE_PERIODS * case.waves.period
