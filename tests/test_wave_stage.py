@@ -413,13 +413,14 @@ def test_height_decay_is_told_apart_from_a_partial_standing_wave(loss):
 
 @pytest.mark.parametrize("loss", [0.0, 0.02])
 def test_the_first_harmonic_tells_a_loss_from_a_free_harmonics_beat(loss):
+    from orchestrator import physics
     from orchestrator.postprocessing import first_harmonic_heights, gauge_heights, height_decay
 
     # a shallow nonlinear wave (kh 0.5 on h = 0.4 m): a bound second harmonic, and a free one at 2 omega with its
     # own wavenumber, which beats with it over 2 pi / (k2 - 2k) = 3.6 L; the fitted stretch is half a beat
     period, depth = 2.64, 0.4
     k = 0.5 / depth
-    k2 = 2.85                                                  # omega^2 = g k tanh(k h) at 2 omega
+    k2 = 2 * np.pi / physics.wavelength(period / 2, depth)    # the free wave at 2 omega
     t = np.arange(1, 4 * 264 + 1) * period / 264
     x = np.linspace(0.5, 3.0, 101) * 2 * np.pi / k
     phase = k * x[None, :] - 2 * np.pi / period * t[:, None]
