@@ -7,7 +7,7 @@ each, so that both see the same machine:
   cells and Courant number a case gets by default (orchestrator.config: CELLS_PER_WAVELENGTH per L with
   ``flume.dx = "auto"``, COURANT) against the former defaults, 120 per L at Courant 0.5; accuracy as the matrix
   measures it (height error over the last wavelength before the sponge, change of height per wavelength, over
-  its settled window). ~20 min of both cores.
+  its settled window). ~35 min: the chosen run on one core, the former one ~10 min beside it.
 - ``inlet``: the empty flume of ``vofdem verify empty-flume`` (the paper's wave) with the inlet ``auto``
   chooses (the stream-function wave) against the former cnoidal one; accuracy mid-flume. ~4 min.
 
