@@ -319,15 +319,18 @@ class ExportGrid:
 def export_grid(case: Case, grid: FlumeGrid) -> ExportGrid:
     """The regular sampling points of a case (all equally spaced, so arraySets can hold them).
 
-    Heights: as many equally spaced heights as z cells (on a uniform z grid the cell centres, where
-    cellPoint interpolation returns the cells' own values). Kinematics: the cell centres along x over
+    Heights: as many equally spaced heights as z cells on a uniform z grid (the cell centres, where
+    cellPoint interpolation returns the cells' own values); on a graded one (``flume.z_grading``) spaced no
+    wider than its finest cells, those at the surface. Kinematics: the cell centres along x over
     the whole flume; with a mound only over its footprint +- ``MOUND_MARGIN`` mound heights, and up to
     h + H (the DEM needs no more, and the whole flume at 0.01 s would be gigabytes). Surface gauges:
     full columns every ``stride`` cells along the whole flume, at most ``MAX_GAUGES`` of them.
     """
-    heights = grid.z[0] + (np.arange(grid.nz) + 0.5) * (grid.z[-1] - grid.z[0]) / grid.nz
+    span = grid.z[-1] - grid.z[0]
+    count = grid.nz if case.flume.z_grading == 1 else math.ceil(span / grid.dz.min())
+    heights = grid.z[0] + (np.arange(count) + 0.5) * span / count
     columns = np.arange(grid.nx)
-    rows = np.arange(grid.nz)
+    rows = np.arange(count)
     if case.mound is not None:
         margin = MOUND_MARGIN * case.mound.height
         lo, hi = case.mound.toe - margin, case.mound.trapezoid.heel + margin

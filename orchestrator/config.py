@@ -164,7 +164,9 @@ class Flume(Section):
                                      "stage's waves")
     dz: Positive = Field(description='cell height at the still-water level; "auto" (the default): H / '
                                      "CELLS_PER_WAVE_HEIGHT of the lowest stage's waves")
-    z_grading: Annotated[float, Field(ge=0.05, le=20)] = Field(1.0, description="top-cell height / bottom-cell height")
+    z_grading: Annotated[float, Field(ge=1, le=20)] = Field(
+        1.0, description="bed-cell height / dz: below a band of dz cells under the still-water level the cells grow "
+                         "toward the bed by up to 10 % each, to this ratio (1: uniform; orchestrator.mesh)")
     thickness: Annotated[float, Field(gt=0, le=0.1)] = Field(1e-3, description="one-cell flume width W")
     sponge_length: NonNegative = Field(0.0, description="graded porous sponge before the outlet")
     porosity_model: Literal["geometric", "drag-only"] = "geometric"

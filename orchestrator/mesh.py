@@ -10,7 +10,7 @@ varies from cell to cell stays stable (measured here), where tilting faces by mo
 
 Public API (W2's case writer calls these):
 
-- :class:`FlumeGrid` -- x and z cell edges; ``FlumeGrid.uniform(...)``, ``FlumeGrid.graded(...)``,
+- :class:`FlumeGrid` -- x and z cell edges; ``FlumeGrid.uniform(...)``,
   ``FlumeGrid.from_flume(flume)``. Cell (i, k) has the flat label ``k * nx + i`` (row k from the bed);
   arrays over cells are shaped ``(nz, nx)``, so ``array.ravel()`` is in OpenFOAM's cell order.
 - :func:`write_staircase(case_dir, grid, porosity=None, width=1e-3) <write_staircase>` -> :class:`MeshSummary`
@@ -62,6 +62,11 @@ PATCHES: dict[str, str] = {
     "porousWalls": "symmetry",
 }
 FRONT_AND_BACK = "frontAndBack"
+SURFACE_BAND_CELLS = 8
+"""Cells of height dz kept below the still-water level before ``flume.z_grading`` coarsens them toward the bed:
+one wave height at the auto rule's 8 cells per H, so the trough and the fastest orbital motion stay in them."""
+GRADING_GROWTH = 1.1
+"""Largest height ratio of neighbouring cells where the grid coarsens toward the bed."""
 Ints = np.ndarray
 """Integer arrays (labels, edge indices, half-thicknesses in units of W / (2 * POROSITY_RESOLUTION))."""
 
@@ -87,40 +92,22 @@ class FlumeGrid:
                    np.linspace(0.0, height, _count(height, dz, "dz") + 1))
 
     @classmethod
-    def graded(cls, length: float, height: float, dx: float, nz: int, ratio: float) -> FlumeGrid:
-        """Uniform dx; nz cells in z in a geometric series, top-cell / bottom-cell height = ratio."""
-        if nz < 1 or ratio <= 0:
-            raise ValueError(f"graded grid needs nz >= 1 and ratio > 0 (got nz = {nz}, ratio = {ratio})")
-        q = ratio ** (1.0 / (nz - 1)) if nz > 1 else 1.0
-        sizes = q ** np.arange(nz)
-        z = np.concatenate(([0.0], np.cumsum(sizes) / sizes.sum() * height))
-        z[-1] = height
-        return cls(np.linspace(0.0, length, _count(length, dx, "dx") + 1), z)
-
-    @classmethod
     def from_flume(cls, flume: Flume) -> FlumeGrid:
         """The grid of a case's ``[flume]``, always with a cell edge at the still-water level z = h.
 
         The edge at h lets the initial alpha be exactly 0 or 1 per cell (the inlet's waveModels read
         the reference depth from it). With ``z_grading`` = 1, the cells below and above h are
-        uniform, each as close to ``dz`` as fits. Otherwise one geometric series over the height
-        (top / bottom = z_grading), with the fewest cells for which the cell at h is <= dz, and its
-        edge nearest to h moved onto h.
+        uniform, each as close to ``dz`` as fits; otherwise those below h coarsen toward the bed
+        (:func:`_graded_below`).
         """
         x = np.linspace(0.0, flume.length, _count(flume.length, flume.dx, "dx") + 1)
         h, top = flume.depth, flume.height
+        above = np.linspace(h, top, _count(top - h, min(flume.dz, top - h), "dz") + 1)
         if flume.z_grading == 1.0:
             below = np.linspace(0.0, h, _count(h, min(flume.dz, h), "dz") + 1)
-            above = np.linspace(h, top, _count(top - h, min(flume.dz, top - h), "dz") + 1)
-            return cls(x, np.concatenate([below, above[1:]]))
-        for nz in range(2, 100_000):
-            z = cls.graded(flume.length, top, flume.dx, nz, flume.z_grading).z
-            k = int(np.searchsorted(z, h, side="right")) - 1
-            if z[k + 1] - z[k] <= flume.dz:
-                nearest = int(np.argmin(np.abs(z[1:-1] - h))) + 1
-                z[nearest] = h
-                return cls(x, z)
-        raise ValueError(f"flume.dz = {flume.dz} m: no graded grid up to 100000 cells reaches it")
+        else:
+            below = _graded_below(h, min(flume.dz, h), flume.z_grading)
+        return cls(x, np.concatenate([below, above[1:]]))
 
     @property
     def nx(self) -> int:
@@ -158,6 +145,19 @@ class FlumeGrid:
     def areas(self) -> np.ndarray:
         """dx*dz of every cell, shaped (nz, nx)."""
         return np.outer(self.dz, self.dx)
+
+
+def _graded_below(depth: float, dz: float, bed_ratio: float) -> np.ndarray:
+    """Cell edges from the bed to the still-water level: SURFACE_BAND_CELLS cells of dz under it, then growing
+    toward the bed by GRADING_GROWTH per cell up to ``bed_ratio`` * dz, all scaled together to fill the depth
+    exactly (so none grows taller than planned)."""
+    sizes = [dz]
+    while sum(sizes) < depth:
+        grown = sizes[-1] * GRADING_GROWTH if len(sizes) >= SURFACE_BAND_CELLS else dz
+        sizes.append(min(grown, bed_ratio * dz))
+    below = depth - np.concatenate(([0.0], np.cumsum(sizes))) * depth / sum(sizes)
+    below[-1] = 0.0
+    return below[::-1]
 
 
 def _count(span: float, step: float, name: str) -> int:

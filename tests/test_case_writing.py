@@ -19,6 +19,7 @@ from orchestrator.case_writing import (
     URSELL_CNOIDAL,
     URSELL_STOKES_II,
     WaveCase,
+    export_grid,
     mound_d50,
     mound_porosity,
     select_theory,
@@ -304,6 +305,20 @@ def test_mound_case_has_zones_drag_and_inertia(tmp_path, form):
     assert thickness == pytest.approx(case.flume.thickness)
     thin = np.unique(np.round(np.abs(points[:, 1]) * 2 / case.flume.thickness, 6))
     assert (0.4 in thin) == (form == "geometric")
+
+
+@pytest.mark.parametrize("grading", [1.0, 4.0])
+def test_sampling_heights_are_as_fine_as_the_cells_at_the_surface(grading):
+    case = make_case(flume={"z_grading": grading})
+    grid = FlumeGrid.from_flume(case.flume)
+    heights = export_grid(case, grid).gauge_z
+    spacing = np.diff(heights)
+    assert np.allclose(spacing, spacing[0])
+    surface = grid.dz[int(np.searchsorted(grid.z, case.flume.depth)) - 1]
+    if grading == 1.0:
+        assert np.allclose(heights, grid.zc, atol=0.05 * surface) and heights.size == grid.nz
+    else:
+        assert spacing[0] <= surface and heights.size > grid.nz
 
 
 def test_given_porosity_must_match_the_grid(tmp_path):

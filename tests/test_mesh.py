@@ -14,7 +14,9 @@ from orchestrator.config import Flume
 from orchestrator.environment import run_logged
 from orchestrator.verify.lin1998 import FAIL_PATTERNS
 from orchestrator.mesh import (
+    GRADING_GROWTH,
     PATCHES,
+    SURFACE_BAND_CELLS,
     FlumeGrid,
     cell_volumes,
     porosity_classes,
@@ -63,14 +65,27 @@ def test_uniform_grid_fits_the_flume_exactly() -> None:
 
 
 def test_flume_grid_has_an_edge_at_the_still_water_level() -> None:
-    for grading in (1.0, 0.5, 2.0):
+    for grading in (1.0, 2.0, 4.0):
         flume = Flume(length=2.0, height=0.9, depth=0.613, dx=0.05, dz=0.02, courant=0.2, z_grading=grading)
         grid = FlumeGrid.from_flume(flume)
         assert np.any(np.isclose(grid.z, 0.613)), grading
         k = int(np.flatnonzero(np.isclose(grid.z, 0.613))[0])
         assert grid.dz[k - 1] <= 0.02 * 1.5 and grid.dz[k] <= 0.02 * 1.5
-    graded = FlumeGrid.graded(1.0, 1.0, 0.1, 10, 3.0)
-    assert graded.dz[-1] / graded.dz[0] == pytest.approx(3.0)
+
+
+@pytest.mark.parametrize("grading", [2.0, 4.0])
+def test_graded_cells_keep_dz_under_the_surface_and_coarsen_smoothly_toward_the_bed(grading: float) -> None:
+    depth, dz = 0.4, 0.003
+    flume = Flume(length=1.0, height=0.5, depth=depth, dx=0.01, dz=dz, courant=0.2, z_grading=grading)
+    graded, uniform = FlumeGrid.from_flume(flume), FlumeGrid.from_flume(flume.model_copy(update={"z_grading": 1.0}))
+    k = int(np.flatnonzero(np.isclose(graded.z, depth))[0])
+    band = graded.dz[k - SURFACE_BAND_CELLS:k]
+    assert np.all(band <= dz) and np.all(band > 0.9 * dz)
+    assert np.allclose(graded.dz[k:], uniform.dz[int(np.flatnonzero(np.isclose(uniform.z, depth))[0]):])
+    growth = graded.dz[:k - 1] / graded.dz[1:k]
+    assert np.all(growth >= 1 - 1e-12) and np.all(growth <= GRADING_GROWTH + 1e-12)
+    assert graded.dz[0] <= grading * dz and graded.dz[0] > 0.9 * grading * dz
+    assert graded.nz < uniform.nz
 
 
 def test_grid_refuses_bad_edges() -> None:
