@@ -151,11 +151,12 @@ def _graded_below(depth: float, dz: float, bed_ratio: float) -> np.ndarray:
     """Cell edges from the bed to the still-water level: SURFACE_BAND_CELLS cells of dz under it, then growing
     toward the bed by GRADING_GROWTH per cell up to ``bed_ratio`` * dz, all scaled together to fill the depth
     exactly (so none grows taller than planned)."""
-    sizes = [dz]
-    while sum(sizes) < depth:
+    sizes, total = [dz], dz
+    while total < depth:
         grown = sizes[-1] * GRADING_GROWTH if len(sizes) >= SURFACE_BAND_CELLS else dz
         sizes.append(min(grown, bed_ratio * dz))
-    below = depth - np.concatenate(([0.0], np.cumsum(sizes))) * depth / sum(sizes)
+        total += sizes[-1]
+    below = depth - np.concatenate(([0.0], np.cumsum(sizes))) * depth / total
     below[-1] = 0.0
     return below[::-1]
 
