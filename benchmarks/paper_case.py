@@ -6,7 +6,7 @@ ranks, 1 LIGGGHTS rank, the variants side by side), and the computing time of ea
 journal.json: side by side, the steps' times add up to more than the wall time. ``--shared-mound`` runs it with
 ``monte_carlo.shared_mound = true`` (the random variant starts from the constant variant's mound and
 shares its stage-1 wave run: one mound build and one wave run fewer), the lever the paper itself used.
-``--keep DIR`` keeps the run folder there. Costs 25-45 min of both cores (27.7 measured last). Last line: ``minutes: X``
+``--keep DIR`` keeps the run folder there. Costs 25-45 min of both cores (28.2 measured last). Last line: ``minutes: X``
 (aim <= 15).
 
 It also prints the steps' core-minutes (each step's computing time times the ranks it held) against the cores
@@ -63,9 +63,9 @@ def main() -> None:
     seconds: dict[str, float] = defaultdict(float)
     core_seconds: dict[str, float] = defaultdict(float)
     for name, record in journal.items():
-        seconds[step_kind(name)] += computing_seconds(record)
-        core_seconds[step_kind(name)] += computing_seconds(record) * held_cores(
-            name, record, case.resources.liggghts_ranks)
+        kind, own = step_kind(name), computing_seconds(record)
+        seconds[kind] += own
+        core_seconds[kind] += own * held_cores(name, record, case.resources.liggghts_ranks)
     total = sum(seconds.values())
     for kind, s in sorted(seconds.items(), key=lambda item: -item[1]):
         print(f"{kind:15s} {s / 60:7.2f} min  {s / total:6.1%}")
