@@ -12,7 +12,7 @@ shares its stage-1 wave run: one mound build and one wave run fewer), the lever 
 It also prints the steps' core-minutes (each step's computing time times the ranks it held) against the cores
 times the wall time, and the DEM's share of them over the cores: a bound below which no schedule of the same
 DEM stages can end on this machine, since one LIGGGHTS rank per DEM is its most efficient use of a core here
-(the mound's ~600 moving stones share badly: ``benchmarks/storm.py --ranks 2`` against its one rank, README).
+(on two ranks the mound's ~600 moving stones ran 1.57x faster, not 2x: ``benchmarks/storm.py --ranks 2``).
 """
 
 from __future__ import annotations

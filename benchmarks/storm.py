@@ -5,7 +5,7 @@ builds it (orchestrator.mound.build_mound: poured into its formwork, trimmed, se
 with the case's contacts and ``contact.timestep = "auto"`` (a tenth of sqrt(m_min / K_max) of the mobile
 stones). Its DEM then runs ``WAVES`` waves as one long stage would (orchestrator.dem_run.run_dem_stage:
 the periodic wave record repeated, an output every wave, a LIGGGHTS restart every 10): on the case's
-LIGGGHTS rank (``--ranks 2``: two, which for these ~600 moving stones are no faster than one). The record is a linear (Airy) wave of the kim2008 height and period on the export
+LIGGGHTS rank (``--ranks 2``: two, 1.57x faster than one for these ~600 moving stones on a quiet machine). The record is a linear (Airy) wave of the kim2008 height and period on the export
 grid of a real one (--kinematics takes the kinematics.npz of a real kim2008 wave run instead).
 
 Once the mound has settled the cost per wave is steady (the same particles, contacts and coupling
