@@ -67,7 +67,6 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="vofdem-bench-") as tmp:
         root = Path(tmp)
         kin = wave_field(root / "waves.npz", case.flume.length, case.flume.depth)
-        runs = {}
         water = case_forcing(case, kin)
         # The bare run falls like the coupled one in still water: same mass (added mass included),
         # gravity reduced to the buoyant weight's acceleration.

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from orchestrator.coupling.particles import ParticleState
     from orchestrator.coupling.porosity import PorosityField
     from orchestrator.flow.kinematics import Kinematics
+    from orchestrator.pipeline.cluster import Cluster
     from orchestrator.pipeline.steps import StageOutputs
     from orchestrator.post.report import RunResults
 
@@ -69,16 +70,18 @@ class Run:
             raise RunFolderError(f"{run.root} is not a vofdem run folder (no {RunLayout.RESOLVED})")
         return run
 
-    def run(self, variants: Sequence[Variant] | None = None, progress: bool = False) -> list[StageOutputs]:
+    def run(self, variants: Sequence[Variant] | None = None, progress: bool = False,
+            cluster: Cluster | None = None) -> list[StageOutputs]:
         """Compute every step not yet complete (each variant's stages, then the report); resumable. ``variants``:
-        some of the case's (default: all); a random-coefficient one needs ``monte_carlo.enabled``."""
+        some of the case's (default: all); a random-coefficient one needs ``monte_carlo.enabled``. ``cluster``:
+        the storms' wave runs as tasks on a dask cluster, which must see the run folder at the same path
+        (:func:`orchestrator.pipeline.wave_tasks.storm_cluster`); by default the run's own cores."""
         from orchestrator.pipeline.stages import run_case
 
         if variants and "random" in variants:
             self.case.monte_carlo.variants("random")  # a ValueError naming monte_carlo.enabled where it is off
-
         _, outputs = run_case(self.root / RunLayout.CASE, self.root, tuple(variants) if variants else None,
-                              show_progress=progress)
+                              show_progress=progress, cluster=cluster)
         return outputs
 
     # -- results ---------------------------------------------------------------------------------

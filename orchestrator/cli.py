@@ -235,16 +235,25 @@ def run(
         help="'case' (constant, plus random when monte_carlo.enabled), 'constant', 'random' or 'both'")] = "case",
     force: Annotated[bool, typer.Option(
         help="delete an existing run folder made from a different case (only a vofdem run folder)")] = False,
+    workers: Annotated[int | None, typer.Option(
+        min=1, help="run the wave runs as tasks on this many dask workers (default with --scheduler or "
+        "--slurm: a case stage's sea realisations)")] = None,
+    scheduler: Annotated[str | None, typer.Option(help="address of a running dask scheduler to run the wave runs on")] = None,
+    slurm: Annotated[bool, typer.Option(help="run the wave runs on dask workers in Slurm jobs (dask_jobqueue.SLURMCluster)")] = False,
 ) -> None:
     """Run the staged VOF-DEM pipeline; running it again resumes after the last complete step."""
+    from orchestrator.pipeline.wave_tasks import storm_cluster
+
     try:
-        variants = Case.from_toml(case).monte_carlo.variants(coefficients)
+        model = Case.from_toml(case)
+        variants = model.monte_carlo.variants(coefficients)
+        cluster = storm_cluster(model, workers, scheduler, slurm)
     except ValueError as exc:
         _fail(str(exc))
     started = Run.start(case, out, force=force)
     if started.deleted:
         err.print(f"--force: deleted the old run in {started.root}: {', '.join(started.deleted)}", highlight=False)
-    started.run(variants, progress=True)
+    started.run(variants, progress=True, cluster=cluster)
     _print_summary(started)
 
 

@@ -13,7 +13,6 @@ import annotated_types
 import typer
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
-from pydantic_core import PydanticUndefined
 
 from orchestrator.case.config import Case
 from orchestrator.case.sections import unit_of

@@ -196,6 +196,9 @@ COMMANDS: list[tuple[str, dict, list[str], tuple[str, ...]]] = [
     ("coefficients-random-without-monte-carlo", {"monte_carlo.enabled": False, "monte_carlo.shared_mound": False},
      ["--out", "RUN", "--coefficients", "random"], ("--coefficients random", "monte_carlo.enabled = false")),
     ("coefficients-unknown", {}, ["--out", "RUN", "--coefficients", "all"], ("--coefficients = 'all'", "allowed are")),
+    ("scheduler-and-slurm", {}, ["--out", "RUN", "--scheduler", "tcp://127.0.0.1:1", "--slurm"],
+     ("--scheduler and --slurm exclude each other",)),
+    ("workers-zero", {}, ["--out", "RUN", "--workers", "0"], ("--workers", "greater than or equal to 1")),
     # OpenFOAM refuses a space in its case's path: the solvers get a link without one (the whole chain runs into
     # such a folder in tests/pipeline/test_pipeline.py)
     ("out-with-a-space", {}, ["--out", "my runs/RUN"], STARTS),

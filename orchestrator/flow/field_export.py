@@ -32,7 +32,6 @@ lies in.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Iterator
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -37,20 +38,24 @@ from orchestrator.pipeline.steps import (
     SHARED_FROM, CoreBudget, StageOutputs, console, dem_step, mound_check, porosity_from_particles, shared_step,
     variant_case, variants_of, wave_step,
 )
+from orchestrator.pipeline.cluster import SLURM_LOGS, Cluster, cluster_client
 from orchestrator.pipeline.storms import planned_stages
+from orchestrator.pipeline.wave_tasks import WaveTasks
 from orchestrator.post.report import report_run
 from orchestrator.runtime.runfolder import RunFolder, RunLayout, Variant
 
 
 def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
-                budget: CoreBudget | None = None, narrate: bool = False) -> Iterator[StageOutputs]:
+                budget: CoreBudget | None = None, narrate: bool = False,
+                tasks: WaveTasks | None = None) -> Iterator[StageOutputs]:
     """Run (or resume) every stage of one variant, yielding each stage as it completes.
 
     The incipient mound and its porosity, then the planned run stages (:func:`orchestrator.pipeline.storms.
     planned_stages`: ``stages.count`` stages of their given lengths, a storm's in one run stage per sea
     realisation), or for a regular wave with ``stages.rebuild = "adaptive"`` the storm (the stages' lengths
     summed) in as many stages as the mound's change asks for (:class:`~orchestrator.dem.job.MoundCheck`).
-    ``narrate``: a line as each solver step starts and ends.
+    ``narrate``: a line as each solver step starts and ends; ``tasks``: a storm's wave runs are tasks on a
+    cluster (:mod:`orchestrator.pipeline.wave_tasks`).
     """
     case, layout = variant_case(run.case, variant), run.layout
     budget = budget or CoreBudget(case.resources.core_budget)
@@ -92,7 +97,7 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
     if case.stages.rebuild == "adaptive" and case.waves.spectrum == "regular":
         yield from _adaptive_stages(run, variant, case, budget, kappa, shared, show_progress, label)
     else:
-        yield from planned_stages(run, variant, case, budget, kappa, shared, show_progress, label)
+        yield from planned_stages(run, variant, case, budget, kappa, shared, show_progress, label, tasks)
 
 
 def _adaptive_stages(run: RunFolder, variant: Variant, case: Case, budget: CoreBudget, kappa: float, shared: bool,
@@ -139,22 +144,28 @@ def _adaptive_stages(run: RunFolder, variant: Variant, case: Case, budget: CoreB
 
 
 def run_case(case_path: Path, out: Path, variants: tuple[Variant, ...] | None = None,
-             force: bool = False, show_progress: bool = True) -> tuple[RunFolder, list[StageOutputs]]:
-    """``vofdem run``: every stage of every variant of the case, resumable in ``out``, under its lock."""
+             force: bool = False, show_progress: bool = True,
+             cluster: Cluster | None = None) -> tuple[RunFolder, list[StageOutputs]]:
+    """``vofdem run``: every stage of every variant of the case, resumable in ``out``, under its lock; with a
+    ``cluster``, the storms' wave runs as tasks on it."""
     with RunFolder.open(out, case_path, force=force) as run:
         if (why := run.case.unjudged_propagation) is not None:
             console.print(f"[yellow]warning:[/] what the flume loses of the wave before the mound is not judged: "
                           f"{why} (README, The resolution a case gets)", highlight=False)
         chains = variants or variants_of(run.case)
-        if run.case.resources.side_by_side and len(chains) == 2:
-            outputs = _side_by_side(run, chains)
-        else:
-            outputs = [stage for variant in chains for stage in run_variant(run, variant, show_progress)]
+        # fork=False: a forked worker would hold the run folder's lock open and could outlive a killed run
+        with cluster_client(cluster, run.root / SLURM_LOGS, fork=False) if cluster else nullcontext() as client:
+            tasks = WaveTasks(client, cluster) if cluster else None
+            if run.case.resources.side_by_side and len(chains) == 2:
+                outputs = _side_by_side(run, chains, tasks)
+            else:
+                outputs = [stage for variant in chains for stage in run_variant(run, variant, show_progress,
+                                                                                   tasks=tasks)]
         write_report(run)
     return run, outputs
 
 
-def _side_by_side(run: RunFolder, chains: tuple[Variant, ...]) -> list[StageOutputs]:
+def _side_by_side(run: RunFolder, chains: tuple[Variant, ...], tasks: WaveTasks | None) -> list[StageOutputs]:
     """``resources.side_by_side``: the variants' chains at once, one thread each (a thread only waits on
     its solver processes), their solver steps sharing the run's :class:`CoreBudget`: a step starts when
     its ranks are free. A chain that shares the other's steps (``monte_carlo.shared_mound``) starts when
@@ -172,7 +183,8 @@ def _side_by_side(run: RunFolder, chains: tuple[Variant, ...]) -> list[StageOutp
                 needed = (run.layout.mound(SHARED_FROM), run.layout.stage(SHARED_FROM, 1, "waves"))
                 while not all(run.done(name) for name in needed) and not source_ended.wait(1.0):
                     pass
-            results[variant] = list(run_variant(run, variant, show_progress=False, budget=budget, narrate=True))
+            results[variant] = list(run_variant(run, variant, show_progress=False, budget=budget, narrate=True,
+                                                tasks=tasks))
         except BaseException as exc:  # noqa: BLE001 - handed to the main thread
             results[variant] = exc
         finally:

@@ -17,7 +17,9 @@ Which mound a run stage's waves run over:
   D_n50, against the mound the records were computed on (checked at the end of every realisation).
 
 Realisations over the same mound do not depend on each other, so while the chain runs one, the wave runs of the
-following ones start over the current mound on the cores left free (:class:`WavesAhead`). An adaptive rebuild makes
+following ones start over the current mound on the cores left free (:class:`WavesAhead`), or on a dask
+cluster's free workers (``vofdem run --workers/--scheduler/--slurm``: :mod:`orchestrator.pipeline.wave_tasks`),
+where a fixed stage's realisations all run at once and the storm costs its longest chain. An adaptive rebuild makes
 those stale: a running one is stopped, a finished one moved to ``discarded/``, and the realisation is run again
 over the rebuilt mound. Each wave step records the run stage whose porosity it ran over (``over``), its case stage,
 realisation and phase seed; each porosity step its change against the reference and whether it became the new one
@@ -42,6 +44,7 @@ from orchestrator.runtime.runfolder import RunFolder, RunLayout, Variant
 from orchestrator.pipeline.steps import (
     SHARED_FROM, CoreBudget, StageOutputs, console, dem_step, shared_step, wave_step,
 )
+from orchestrator.pipeline.wave_tasks import WaveTasks, remote_wave_step
 
 JOIN_PERIODS = 1.0
 """Mean wave periods over which a storm's realisation takes over from the one before."""
@@ -78,12 +81,13 @@ def rebuild_rule(case: Case, stage: RunStage) -> Callable[[dict[str, float]], bo
 class WavesAhead:
     """Wave runs of a chain's later run stages, started over the mound the chain's waves now run over while the
     chain goes on, each holding its cores in the run's :class:`CoreBudget`; at most ``limit`` at a time (the
-    cores the chain's own next solver step does not need)."""
+    cores the chain's own next solver step does not need). With ``tasks`` every wave run of the chain, its own
+    included, is a task on their cluster (:mod:`orchestrator.pipeline.wave_tasks`)."""
 
     def __init__(self, run: RunFolder, variant: Variant, case: Case, budget: CoreBudget, limit: int,
-                 porosity_of: Callable[[int], Path], label: Label) -> None:
+                 porosity_of: Callable[[int], Path], label: Label, tasks: WaveTasks | None = None) -> None:
         self.run, self.variant, self.case, self.budget, self.limit = run, variant, case, budget, limit
-        self.porosity_of, self.label = porosity_of, label
+        self.porosity_of, self.label, self.tasks = porosity_of, label, tasks
         self.pool = ThreadPoolExecutor(max_workers=max(1, limit), thread_name_prefix=f"vofdem-{variant}-ahead")
         self.running: dict[int, tuple[Future[Path], threading.Event, int]] = {}
 
@@ -96,12 +100,19 @@ class WavesAhead:
         where = f"{self.variant} coefficients, stage {stage.number}"
 
         def compute(folder: Path) -> dict[str, object]:
-            porosity = PorosityField.load(self.porosity_of(over)).porosity
-            figures = wave_step(seen, porosity, folder, ranks, show_progress, where, cancel)
+            if self.tasks is None:
+                porosity = PorosityField.load(self.porosity_of(over)).porosity
+                figures = wave_step(seen, porosity, folder, ranks, show_progress, where, cancel)
+            else:
+                if show_progress:
+                    console.print(f"{where}: wave run as a dask task ...", highlight=False)
+                figures = remote_wave_step(self.tasks.client, seen, self.porosity_of(over), folder, ranks, where,
+                                           cancel)
             return {**figures, "over": over, "case_stage": stage.case_stage, "realisation": stage.realisation,
                     "phase_seed": stage.phase_seed}
 
-        return self.budget.step(ranks, compute, self.label(f"{where}: wave run"))
+        held = ranks if self.tasks is None else self.tasks.held(ranks)
+        return self.budget.step(held, compute, self.label(f"{where}: wave run"))
 
     def launch(self, stages: list[RunStage], over: int) -> None:
         """Start the wave runs of ``stages`` over run stage ``over``'s porosity, as far as the limit allows."""
@@ -147,9 +158,10 @@ def _settle(future: Future[Path]) -> None:
 
 
 def planned_stages(run: RunFolder, variant: Variant, case: Case, budget: CoreBudget, kappa: float, shared: bool,
-                   show_progress: bool, label: Label) -> Iterator[StageOutputs]:
+                   show_progress: bool, label: Label, tasks: WaveTasks | None = None) -> Iterator[StageOutputs]:
     """Every planned run stage of ``variant`` (see the module docstring), yielding each as it completes.
-    ``shared``: run stage 1's waves are the :data:`SHARED_FROM` variant's (``monte_carlo.shared_mound``)."""
+    ``shared``: run stage 1's waves are the :data:`SHARED_FROM` variant's (``monte_carlo.shared_mound``);
+    ``tasks``: the wave runs are tasks on a cluster."""
     layout, stages = run.layout, list(plan(case))
     adaptive = case.stages.rebuild == "adaptive"
     liggghts = case.resources.liggghts_ranks
@@ -158,8 +170,9 @@ def planned_stages(run: RunFolder, variant: Variant, case: Case, budget: CoreBud
     def porosity_of(number: int) -> Path:
         return layout.porosity(variant, number)
 
-    ahead = WavesAhead(run, variant, case, budget, max(0, case.resources.core_budget // ranks - 1), porosity_of,
-                       label)
+    cores = case.resources.core_budget
+    at_once = cores // ranks if tasks is None else tasks.at_once(cores, ranks)
+    ahead = WavesAhead(run, variant, case, budget, max(0, at_once - 1), porosity_of, label, tasks)
     reference, reference_state = 0, layout.incipient(variant)
     particles, previous = reference_state, None
     try:

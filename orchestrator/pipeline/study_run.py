@@ -4,7 +4,7 @@ Execution: one dask task per member, each a ``vofdem run`` child process (a LIGG
 process; the worker survives). A worker runs one member at a time with ``workers.cores`` cores; the
 members' OpenFOAM and LIGGGHTS ranks are capped at that share. Clusters: a ``LocalCluster`` (default),
 an existing scheduler, or ``dask_jobqueue.SLURMCluster`` (settings from ``[slurm]`` over
-``~/.config/dask/jobqueue.yaml``). Each member records where it ran (``members/<id>.json``: host, worker,
+``~/.config/dask/jobqueue.yaml``; :mod:`orchestrator.pipeline.cluster`). Each member records where it ran (``members/<id>.json``: host, worker,
 ``SLURM_JOB_ID``, seconds, exit status, log tail on failure).
 """
 
@@ -12,34 +12,20 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import socket
 import sys
 import time
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from orchestrator.case.config import Case
+from orchestrator.pipeline.cluster import SLURM_LOGS, Cluster, cluster_client
 from orchestrator.pipeline.studies import MEMBER_CASES, MEMBERS, Member, Study, StudyError, load_study, members_of
 from orchestrator.pipeline.study_tables import write_tables
 from orchestrator.runtime.environment import SolverError, run_logged
 from orchestrator.runtime.runfolder import RunLayout, _write_json, compare
-
-QUIET_WORKERS = {
-    "distributed.worker.profile.enabled": False,
-    "distributed.admin.tick.interval": "500ms",
-    "distributed.admin.system-monitor.interval": "5s",
-    "distributed.admin.system-monitor.gil.enabled": False,
-    "distributed.worker.memory.monitor-interval": "5s",
-}
-"""Dask settings for workers whose tasks only wait on a member process. Dask's defaults sample each
-worker's threads every 10 ms (the profiler) and wake its event loop every 20 ms (the tick watchdog):
-measured here, two idle workers of a LocalCluster took 4.0 CPU-seconds in 20 s with the defaults (a
-fifth of a core, taken from the members' solvers), 0.39 s with these."""
-
 
 # ---------------------------------------------------------------------------------------------
 # one member: a `vofdem run` child process inside a dask task
@@ -100,61 +86,11 @@ def current_step(root: Path) -> str:
 # clusters
 
 
-def quiet_worker_env() -> dict[str, str]:
-    """:data:`QUIET_WORKERS` as the ``DASK_*`` environment variables a worker started elsewhere reads."""
-    return {"DASK_" + key.upper().replace(".", "__").replace("-", "_"): str(value)
-            for key, value in QUIET_WORKERS.items()}
-
-
-def _default_workers(study: Study) -> int:
-    return study.workers.count or max(1, (os.cpu_count() or 1) // study.workers.cores)
-
-
-@contextmanager
-def cluster_client(study: Study, workers: int, scheduler: str | None, slurm: bool, logs: Path) -> Iterator[Any]:
-    """A dask Client on a LocalCluster, an existing scheduler or a SLURMCluster; refuses what cannot start."""
-    import dask
-    from distributed import Client, LocalCluster
-
-    if scheduler:
-        try:
-            client = Client(scheduler, timeout="5s")
-        except (OSError, TimeoutError) as exc:
-            raise StudyError(f"--scheduler {scheduler}: cannot reach the dask scheduler ({exc})") from None
-        with client:
-            yield client
-        return
-    if slurm:
-        from dask_jobqueue import SLURMCluster
-
-        options = {k: v for k, v in study.slurm.model_dump().items() if v not in (None, [])}
-        options.setdefault("memory", dask.config.get("jobqueue.slurm.memory") or "2GB")
-        logs.mkdir(parents=True, exist_ok=True)
-        # One member at a time per job (one dask thread) on workers.cores reserved CPUs.
-        quiet = [f"export {name}={value}" for name, value in quiet_worker_env().items()]
-        cluster = SLURMCluster(cores=1, processes=1, job_cpu=study.workers.cores, python=sys.executable,
-                               log_directory=str(logs), job_script_prologue=quiet, **options)
-        cluster.scale(jobs=workers)
-        with cluster, Client(cluster) as client:
-            yield client
-        return
-    # A worker only starts member processes (`vofdem run`), so a forked copy of this process serves as
-    # well as dask's default spawned interpreter, which re-imports Python and the libraries: measured
-    # (loaded machine), 1.5-1.9 s to start two spawned workers and 0.7-1.3 s to close them, against 0.3
-    # and 0.1 s forked -- on 15 s members that is the difference benchmarks/study_throughput.py sees.
-    with dask.config.set({"distributed.worker.multiprocessing-method": "fork", **QUIET_WORKERS}):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=40)
-        with cluster, Client(cluster) as client:
-            yield client
-
-
-def check_executor(scheduler: str | None, slurm: bool) -> None:
-    """Refuse a cluster request that cannot work, before anything starts."""
-    if scheduler and slurm:
-        raise StudyError("--scheduler and --slurm exclude each other")
-    if slurm and shutil.which("sbatch") is None:
-        raise StudyError("--slurm: no sbatch on PATH (install Slurm's client tools or run without --slurm)")
+def study_cluster(study: Study, workers: int | None, scheduler: str | None, slurm: bool) -> Cluster:
+    """The study's cluster: ``workers`` (default ``workers.count``, else cores // ``workers.cores``) workers of
+    ``workers.cores`` cores, Slurm jobs with the study's ``[slurm]`` settings."""
+    count = workers or study.workers.count or max(1, (os.cpu_count() or 1) // study.workers.cores)
+    return Cluster(count, study.workers.cores, scheduler, study.slurm.model_dump() if slurm else None)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -201,16 +137,15 @@ def run_study(study_file: Path, out: Path, workers: int | None = None, scheduler
     study = load_study(study_file)
     members = members_of(study, study_file)
     out = Path(out).resolve()
-    check_executor(scheduler, slurm)
+    cluster = study_cluster(study, workers, scheduler, slurm)
     if not force:
         _check_member_folders(out, members)
-    count = workers or _default_workers(study)
     start = time.time()
     todo = [m for m in members if force or not member_complete(out / MEMBERS / m.id, m.case)]
     skipped = [m.id for m in members if m not in todo]
     records: dict[str, dict[str, Any]] = {}
     if todo:
-        with cluster_client(study, count, scheduler, slurm, out / "slurm-logs") as client:
+        with cluster_client(cluster, out / SLURM_LOGS) as client:
             prepare(study, members, out)
             records = _execute(client, out, todo, force, console)
     else:

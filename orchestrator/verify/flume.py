@@ -40,7 +40,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
 
 from orchestrator.case.config import Case, load_case, parse_case
 from orchestrator.case.limits import PROPAGATION_BOUND

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import threading
 import time
 from pathlib import Path
 
@@ -116,3 +117,57 @@ def test_an_adaptive_storm_runs_its_next_sea_over_the_rebuilt_mound(tmp_path: Pa
     # the second sea's wave run, started ahead over the incipient mound, was stopped or set aside, never used
     for record in (out / RunLayout.DISCARDED).rglob(RunLayout.STEP_RECORD):
         assert json.loads(record.read_text())["over"] == 0
+
+
+def test_the_seas_run_as_tasks_on_a_dask_cluster_give_the_same_records(case_file: Path, whole: Path,
+                                                                       tmp_path: Path) -> None:
+    """``vofdem run --workers 2``: each sea's wave run is a task on a LocalCluster of two workers, the fixed
+    stage's two seas at once; the records, and so the stones, are those of the run on its own cores."""
+    out = tmp_path / "on-dask"
+    finish(vofdem_run(case_file, out, options=("--workers", "2")))
+    layout = RunLayout(out)
+    records = [layout.record(layout.stage("constant", k, "waves")) for k in (1, 2)]
+    assert all(r["worker"].startswith("tcp://") and r["host"] for r in records)
+    assert records[0]["worker"] != records[1]["worker"], "the two seas ran at once, on a worker each"
+    for k in (1, 2):
+        ours, local = (np.load(root / "constant" / f"stage-{k}" / "waves" / RunLayout.KINEMATICS) for root in (out, whole))
+        assert ours.files == local.files and all(np.array_equal(ours[key], local[key]) for key in ours.files)
+    assert_same_final(out, whole)
+
+
+def test_an_adaptive_storm_on_a_dask_cluster_stops_the_stale_sea_run_ahead(tmp_path: Path) -> None:
+    case_file = write_case(tmp_path, tiny_storm(rebuild="adaptive", porosity_tolerance=1e-9))
+    out = tmp_path / "run"
+    finish(vofdem_run(case_file, out, options=("--workers", "2")))
+    layout = RunLayout(out)
+    assert layout.record(layout.stage("constant", 1, "porosity"))["rebuild"]
+    assert layout.record(layout.stage("constant", 2, "waves"))["over"] == 1
+    for record in (out / RunLayout.DISCARDED).rglob(RunLayout.STEP_RECORD):
+        assert json.loads(record.read_text())["over"] == 0
+    assert not list(out.rglob("*.partial")), "nothing of the stopped task is left behind"
+
+
+def test_a_wave_run_on_a_dask_worker_stops_when_the_run_no_longer_wants_it(whole: Path, case_file: Path,
+                                                                         tmp_path: Path) -> None:
+    from orchestrator.pipeline.cluster import Cluster, cluster_client
+    from orchestrator.pipeline.wave_tasks import remote_wave_step
+    from orchestrator.runtime.environment import Cancelled
+
+    folder = tmp_path / "waves"
+    folder.mkdir()
+    log = folder / "openfoam" / "log.interFoam"
+    cancel = threading.Event()
+
+    def cancel_once_it_runs() -> None:
+        while not (log.is_file() and log.read_text().count("\nTime =") > 20):
+            time.sleep(0.05)
+        cancel.set()
+
+    threading.Thread(target=cancel_once_it_runs, daemon=True).start()
+    with cluster_client(Cluster(1), tmp_path, fork=False) as client:
+        with pytest.raises(Cancelled):
+            remote_wave_step(client, load_case(case_file), RunLayout(whole).porosity("constant", 0), folder, 1,
+                             "a stale run ahead", cancel)
+        assert client.submit(sum, [1, 2]).result() == 3, "the worker is free for the next task"
+    assert "(cancelled)" in log.read_text()
+    assert not (folder / RunLayout.KINEMATICS).exists()

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from orchestrator.case.config import load_case
 from orchestrator.cli import app
 from orchestrator.pipeline.studies import Ensemble, Study, StudyError, design_points, ensemble_seeds, members_of
-from orchestrator.pipeline.study_run import QUIET_WORKERS, cluster_client, quiet_worker_env
+from orchestrator.pipeline.cluster import QUIET_WORKERS, Cluster, cluster_client, quiet_worker_env
 from orchestrator.pipeline.study_tables import ensemble_statistics
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -146,7 +146,7 @@ def test_local_workers_run_without_profiler_and_fast_ticks(tmp_path: Path) -> No
     def settings() -> dict:
         return {key: dask.config.get(key) for key in QUIET_WORKERS}
 
-    with cluster_client(study(), 2, None, False, tmp_path) as client:
+    with cluster_client(Cluster(2), tmp_path) as client:
         seen = client.run(settings)
     assert len(seen) == 2
     assert all(values == QUIET_WORKERS for values in seen.values())

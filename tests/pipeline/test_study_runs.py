@@ -104,6 +104,25 @@ def test_members_ran_as_slurm_jobs(slurm: dict[str, str], slurm_study: Path) -> 
     assert len(table) == 1 + 2 * 2  # members x (incipient, stage 1)
 
 
+def test_a_storms_seas_run_as_slurm_jobs(slurm: dict[str, str], tmp_path: Path) -> None:
+    """``vofdem run --slurm``: each sea's wave run of a storm is a task on a worker in a Slurm job (queue, memory
+    and walltime from dask's jobqueue settings, here in the environment)."""
+    from tests.pipeline.test_storms import tiny_storm
+
+    case_file = tmp_path / "case.toml"
+    case_file.write_text(tomli_w.dumps(tiny_storm()))
+    out = tmp_path / "run"
+    env = {"SLURM_CONF": slurm["SLURM_CONF"], "DASK_JOBQUEUE__SLURM__QUEUE": "debug",
+           "DASK_JOBQUEUE__SLURM__MEMORY": "1GB", "DASK_JOBQUEUE__SLURM__WALLTIME": "00:20:00"}
+    output(vofdem("run", str(case_file), "--out", str(out), "--slurm", "--workers", "2", env=env))
+    waves = [json.loads((out / "constant" / f"stage-{k}" / "waves" / "step.json").read_text()) for k in (1, 2)]
+    job_ids = {w.get("slurm_job_id") for w in waves}
+    assert all(job_ids), "a sea's wave run ran outside a Slurm job"
+    log = (Path(slurm["folder"]) / "slurmctld.log").read_text()
+    assert all(f"Allocate JobId={job} " in log for job in job_ids)
+    assert (out / "slurm-logs").is_dir() and (out / "report" / "report.html").exists()
+
+
 def _member_pid(member_dir: Path) -> int | None:
     """The `vofdem run` process of one member, found by its --out folder."""
     for proc in Path("/proc").iterdir():
