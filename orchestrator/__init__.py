@@ -13,15 +13,16 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__all__ = ["Case", "CaseError", "Run", "RunFolderError", "RunLayout", "SolverError", "load_case", "parse_case"]
+__all__ = ["Case", "CaseError", "Cluster", "Run", "RunFolderError", "RunLayout", "SolverError", "load_case", "parse_case"]
 
-_HOMES = {"Case": "case.config", "CaseError": "case.config", "load_case": "case.config", "parse_case": "case.config",
+_HOMES = {"Case": "case.config", "CaseError": "case.config", "Cluster": "pipeline.cluster", "load_case": "case.config", "parse_case": "case.config",
           "Run": "api", "RunFolderError": "runtime.runfolder", "RunLayout": "runtime.runfolder",
           "SolverError": "runtime.environment"}
 
 if TYPE_CHECKING:
     from orchestrator.api import Run
     from orchestrator.case.config import Case, CaseError, load_case, parse_case
+    from orchestrator.pipeline.cluster import Cluster
     from orchestrator.runtime.environment import SolverError
     from orchestrator.runtime.runfolder import RunFolderError, RunLayout
 

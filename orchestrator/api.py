@@ -74,8 +74,9 @@ class Run:
             cluster: Cluster | None = None) -> list[StageOutputs]:
         """Compute every step not yet complete (each variant's stages, then the report); resumable. ``variants``:
         some of the case's (default: all); a random-coefficient one needs ``monte_carlo.enabled``. ``cluster``:
-        the storms' wave runs as tasks on a dask cluster, which must see the run folder at the same path
-        (:func:`orchestrator.pipeline.wave_tasks.storm_cluster`); by default the run's own cores."""
+        the wave runs as tasks on a dask :class:`~orchestrator.pipeline.cluster.Cluster`, whose workers must see
+        the run folder at the same path (``vofdem run --workers/--scheduler/--slurm``:
+        :func:`orchestrator.pipeline.wave_tasks.storm_cluster`); by default the run's own cores."""
         from orchestrator.pipeline.stages import run_case
 
         if variants and "random" in variants:
