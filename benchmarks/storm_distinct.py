@@ -7,9 +7,9 @@ rebuilt after each (orchestrator.pipeline.storms). Each wave run on all of the m
 (``resources.openfoam_ranks``; ``--ranks 1`` runs it on one and the next realisation's ahead on the other):
 nearly every realisation of this storm changes the mound past the tolerances, so a realisation run ahead over
 the mound as it stood is mostly thrown away. Everything `vofdem run` does is timed, from the empty run folder to
-the report: the mound, every wave run, every DEM and rebuild. The cost of a storm grows with its number of realisations, so 1000 waves take 1000 / waves
-times the measured wall time: the figure is that linear scaling, said in the output (the run itself must be at
-least 200 waves). Last line: ``minutes_per_1000_distinct_waves: X`` (must be <= 120, aim <= 60).
+the report: the mound, every wave run, every DEM and rebuild. The cost of a storm grows with its number of
+realisations, so 1000 waves take 1000 / waves times the measured wall time: the figure is that linear scaling,
+said in the output (the run itself must be at least 200 waves). Last line: ``minutes_per_1000_distinct_waves: X`` (must be <= 120, aim <= 60).
 """
 
 from __future__ import annotations
@@ -66,8 +66,10 @@ def main() -> None:
              for kind in ("waves", "dem", "porosity", "mound")}
     rebuilds = sum(bool(r.get("rebuild")) for name, r in journal.items() if name.endswith("/porosity"))
     discarded = sum(1 for name in journal if name.startswith("discarded/"))
+    ranks = f"{args.ranks} rank{'s' if args.ranks > 1 else ''}"
     print(f"{args.waves} waves of H_m0 = {HEIGHT} m in {len(stages)} sea realisations on {run.case.resources.core_budget} "
-          f"cores, wave runs on {args.ranks} rank{'s' if args.ranks > 1 else ''}: {wall / 60:.1f} min wall; steps' minutes: " + ", ".join(f"{k} {v:.1f}" for k, v in kinds.items())
+          f"cores, wave runs on {ranks}: {wall / 60:.1f} min wall; steps' minutes: "
+          + ", ".join(f"{k} {v:.1f}" for k, v in kinds.items())
           + f"; {rebuilds} rebuilds, {discarded} wave runs run ahead and discarded")
     print(f"scaled linearly from {args.waves} to {STORM} waves")
     print(f"minutes_per_1000_distinct_waves: {wall / 60 * STORM / args.waves:.1f}")

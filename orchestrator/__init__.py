@@ -13,9 +13,11 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__all__ = ["Case", "CaseError", "Cluster", "Run", "RunFolderError", "RunLayout", "SolverError", "load_case", "parse_case"]
+__all__ = ["Case", "CaseError", "Cluster", "Run", "RunFolderError", "RunLayout", "SolverError", "load_case",
+           "parse_case"]
 
-_HOMES = {"Case": "case.config", "CaseError": "case.config", "Cluster": "pipeline.cluster", "load_case": "case.config", "parse_case": "case.config",
+_HOMES = {"Case": "case.config", "CaseError": "case.config", "Cluster": "pipeline.cluster", "load_case": "case.config",
+          "parse_case": "case.config",
           "Run": "api", "RunFolderError": "runtime.runfolder", "RunLayout": "runtime.runfolder",
           "SolverError": "runtime.environment"}
 

@@ -238,8 +238,10 @@ def run(
     workers: Annotated[int | None, typer.Option(
         min=1, help="run the wave runs as tasks on this many dask workers (default with --scheduler or "
         "--slurm: a case stage's sea realisations)")] = None,
-    scheduler: Annotated[str | None, typer.Option(help="address of a running dask scheduler to run the wave runs on")] = None,
-    slurm: Annotated[bool, typer.Option(help="run the wave runs on dask workers in Slurm jobs (dask_jobqueue.SLURMCluster)")] = False,
+    scheduler: Annotated[str | None, typer.Option(
+        help="address of a running dask scheduler to run the wave runs on")] = None,
+    slurm: Annotated[bool, typer.Option(
+        help="run the wave runs on dask workers in Slurm jobs (dask_jobqueue.SLURMCluster)")] = False,
 ) -> None:
     """Run the staged VOF-DEM pipeline; running it again resumes after the last complete step."""
     from orchestrator.pipeline.wave_tasks import storm_cluster

@@ -4,8 +4,8 @@ Execution: one dask task per member, each a ``vofdem run`` child process (a LIGG
 process; the worker survives). A worker runs one member at a time with ``workers.cores`` cores; the
 members' OpenFOAM and LIGGGHTS ranks are capped at that share. Clusters: a ``LocalCluster`` (default),
 an existing scheduler, or ``dask_jobqueue.SLURMCluster`` (settings from ``[slurm]`` over
-``~/.config/dask/jobqueue.yaml``; :mod:`orchestrator.pipeline.cluster`). Each member records where it ran (``members/<id>.json``: host, worker,
-``SLURM_JOB_ID``, seconds, exit status, log tail on failure).
+``~/.config/dask/jobqueue.yaml``): :mod:`orchestrator.pipeline.cluster`. Each member records where it ran
+(``members/<id>.json``: host, worker, ``SLURM_JOB_ID``, seconds, exit status, log tail on failure).
 """
 
 from __future__ import annotations

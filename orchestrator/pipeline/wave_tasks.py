@@ -1,10 +1,11 @@
 """A storm's wave runs as dask tasks (``vofdem run --workers N``, ``--scheduler``, ``--slurm``).
 
 The run stays where it was started: its DEM steps, porosity rebuilds and run folder are the run's own. Only each
-realisation's wave run (case writing, OpenFOAM, the kinematics export) is a task on the cluster: it writes into
+planned stage's wave run (case writing, OpenFOAM, the kinematics export) is a task on the cluster: it writes into
 the run-folder step's partial folder, which the workers must see at the same path (as a study's members do), and
-returns the step's figures with the host and worker it ran on (and its Slurm job). A run-ahead that a rebuild makes stale is stopped
-as a local one is: the run leaves :data:`CANCEL_MARK` in its folder and the task stops its solver.
+returns the step's figures with the host and worker it ran on (and its Slurm job). A run-ahead that a rebuild
+makes stale is stopped as a local one is: the run leaves :data:`CANCEL_MARK` in its folder and the task stops its
+solver. The adaptive stages of a regular wave, decided as the run goes, run their wave runs on the run's cores.
 """
 
 from __future__ import annotations

@@ -49,7 +49,8 @@ def case_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_case(tmp_path_factory.mktemp("case"), reduced_demo())
 
 
-def vofdem_run(case: Path, out: Path, env: dict[str, str] | None = None, options: tuple[str, ...] = ()) -> subprocess.Popen:
+def vofdem_run(case: Path, out: Path, env: dict[str, str] | None = None,
+               options: tuple[str, ...] = ()) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "orchestrator", "run", str(case), "--out", str(out), *options],
                             cwd=ROOT, env={**os.environ, **(env or {})}, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True)

@@ -130,7 +130,8 @@ def test_the_seas_run_as_tasks_on_a_dask_cluster_give_the_same_records(case_file
     assert all(r["worker"].startswith("tcp://") and r["host"] for r in records)
     assert records[0]["worker"] != records[1]["worker"], "the two seas ran at once, on a worker each"
     for k in (1, 2):
-        ours, local = (np.load(root / "constant" / f"stage-{k}" / "waves" / RunLayout.KINEMATICS) for root in (out, whole))
+        ours, local = (np.load(root / "constant" / f"stage-{k}" / "waves" / RunLayout.KINEMATICS)
+                       for root in (out, whole))
         assert ours.files == local.files and all(np.array_equal(ours[key], local[key]) for key in ours.files)
     assert_same_final(out, whole)
 
