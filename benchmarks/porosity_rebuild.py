@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from orchestrator.coupling import porosity
+from orchestrator.coupling import cell_areas, porosity
 from orchestrator.flow.mesh import FlumeGrid
 
 REPEATS = 3
@@ -59,7 +59,7 @@ def main() -> None:
         lambda: porosity.rebuild_porosity(grid, x, z, r, is_mound, initial_porosity=0.38)
     )
     sampled_s, sampled = best_time(
-        lambda: porosity.solid_fraction_supersampled(grid, x, z, r, samples=SUPERSAMPLES)
+        lambda: cell_areas.solid_fraction_supersampled(grid, x, z, r, samples=SUPERSAMPLES)
     )
     areas = grid.areas()
     solid = np.sum(np.pi * r**2)

@@ -6,9 +6,8 @@ circles of the full radius r. For a CFD cell c = [x0, x1] x [z0, z1] the **areal
     phi_c = (1 / |c|) * sum_i |D_i ∩ c|                                              (P1)
 
 with D_i the disc of particle i and |c| = (x1 - x0)(z1 - z0). |D_i ∩ c| is computed exactly
-(:func:`disc_cell_areas`, closed form below); :func:`solid_fraction_supersampled` counts sub-cell
-points instead and serves as an independent check and the benchmark's baseline. Contact overlaps of
-the DEM (< 1 % of r) are counted twice; parts of discs outside the grid are not counted.
+(:mod:`orchestrator.coupling.cell_areas`). Contact overlaps of the DEM (< 1 % of r) are counted twice; parts of
+discs outside the grid are not counted.
 
 A plane through sphere centres is far denser than the 3D packing it stands for (a hexagonal
 layer of discs covers pi / (2 sqrt 3) = 0.91 of the plane, while a rubble mound has n ~ 0.38), so the
@@ -37,116 +36,12 @@ from scipy import ndimage
 from scipy.optimize import brentq
 
 from orchestrator.case.config import Case
+from orchestrator.coupling.cell_areas import check_particles, solid_fraction
 from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
 from orchestrator.flow.case_writing import mound_d50
 from orchestrator.flow.mesh import MIN_POROSITY as N_MIN
 from orchestrator.flow.mesh import FlumeGrid
 from orchestrator.runtime.npz import save_npz
-
-
-def _check_particles(x: np.ndarray, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, ...]:
-    x, z, r = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, z, r))
-    if not (x.shape == z.shape == r.shape) or x.ndim != 1:
-        raise ValueError(f"particle x, z, radius must be 1D arrays of one length, got {x.shape}, {z.shape}, {r.shape}")
-    if np.any(r <= 0) or not np.all(np.isfinite(np.concatenate([x, z, r]))):
-        raise ValueError("particle radius must be > 0 and x, z, radius finite")
-    return x, z, r
-
-
-def _half_chord_integral(u: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """S(u) = int_0^u sqrt(r^2 - t^2) dt = (u sqrt(r^2 - u^2) + r^2 asin(u / r)) / 2, |u| <= r."""
-    ratio = np.clip(u / r, -1.0, 1.0)
-    return 0.5 * (u * np.sqrt(np.maximum(r * r - u * u, 0.0)) + r * r * np.arcsin(ratio))
-
-
-def _lower_left_area(X: np.ndarray, Z: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Q(X, Z) = |{x <= X, z <= Z} ∩ disc(0, r)|, the corner function of the disc.
-
-    With X, Z clipped to [-r, r], a = sqrt(r^2 - Z^2), X_a = clip(X, -a, a) and S above:
-      Z <  0:  Q = S(X_a) + S(a) + Z (X_a + a)          (only the cap below z = Z, |x| < a)
-      Z >= 0:  Q = 2 (S(X) + S(r)) - S(X_a) - S(a) + Z (X_a + a)
-    (the whole disc left of X minus the part of its cap above z = Z).
-    A rectangle's area is then Q(x1, z1) - Q(x0, z1) - Q(x1, z0) + Q(x0, z0).
-    """
-    X = np.clip(X, -r, r)
-    Z = np.clip(Z, -r, r)
-    a = np.sqrt(np.maximum(r * r - Z * Z, 0.0))
-    Xa = np.clip(X, -a, a)
-    cap = _half_chord_integral(Xa, r) + _half_chord_integral(a, r)
-    strip = Z * (Xa + a)
-    upper = 2.0 * (_half_chord_integral(X, r) + _half_chord_integral(r, r)) - cap + strip
-    return np.where(Z < 0.0, cap + strip, upper)
-
-
-def _cell_ranges(edges: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, int]:
-    """First cell index each interval [lo, hi] touches (clipped to the grid) and the widest span."""
-    first = np.clip(np.searchsorted(edges, lo, side="right") - 1, 0, edges.size - 2)
-    last = np.clip(np.searchsorted(edges, hi, side="left") - 1, 0, edges.size - 2)
-    return first, int(np.max(last - first)) + 1
-
-
-def disc_cell_areas(grid: FlumeGrid, x: np.ndarray, z: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Solid area sum_i |D_i ∩ c| in every cell c (m^2), shape (nz, nx), exact (eq. P1).
-
-    Vectorised over particles: each disc is evaluated on the corners of the block of cells its
-    bounding box touches, padded to the widest block (padded cells lie beyond the disc, where Q is
-    flat, or past the grid, where they repeat its last edge: either way they add zero), then
-    scattered into the grid.
-    """
-    x_edges, z_edges = grid.x, grid.z
-    x, z, r = _check_particles(x, z, r)
-    nx, nz = grid.nx, grid.nz
-    area = np.zeros(nz * nx)
-    inside = (x + r > x_edges[0]) & (x - r < x_edges[-1]) & (z + r > z_edges[0]) & (z - r < z_edges[-1])
-    if not inside.any():
-        return area.reshape(nz, nx)
-    x, z, r = x[inside], z[inside], r[inside]
-    ix, kx = _cell_ranges(x_edges, x - r, x + r)
-    iz, kz = _cell_ranges(z_edges, z - r, z + r)
-    cols = ix[:, None] + np.arange(kx + 1)[None, :]
-    rows = iz[:, None] + np.arange(kz + 1)[None, :]
-    # Corner coordinates relative to each centre.
-    xe = x_edges[np.minimum(cols, nx)] - x[:, None]
-    ze = z_edges[np.minimum(rows, nz)] - z[:, None]
-    q = _lower_left_area(xe[:, None, :], ze[:, :, None], r[:, None, None])  # (n, kz+1, kx+1)
-    cell = q[:, 1:, 1:] - q[:, :-1, 1:] - q[:, 1:, :-1] + q[:, :-1, :-1]
-    flat = np.minimum(rows[:, :-1], nz - 1)[:, :, None] * nx + np.minimum(cols[:, :-1], nx - 1)[:, None, :]
-    area += np.bincount(flat.ravel(), weights=np.maximum(cell, 0.0).ravel(), minlength=nz * nx)
-    return area.reshape(nz, nx)
-
-
-def solid_fraction(grid: FlumeGrid, x: np.ndarray, z: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Areal solid fraction phi per cell (eq. P1), exact, shape (nz, nx)."""
-    return disc_cell_areas(grid, x, z, r) / grid.areas()
-
-
-def solid_fraction_supersampled(
-    grid: FlumeGrid,
-    x: np.ndarray,
-    z: np.ndarray,
-    r: np.ndarray,
-    samples: int = 8,
-) -> np.ndarray:
-    """phi per cell (eq. P1) from samples x samples points per cell (centres of a sub-grid).
-
-    Each point inside a disc counts |c| / samples^2 for that disc (overlaps counted twice, as in
-    the exact method); the error per cell is O(perimeter inside the cell / samples).
-    """
-    x, z, r = _check_particles(x, z, r)
-    if samples < 1:
-        raise ValueError(f"samples = {samples} must be >= 1")
-    nx, nz = grid.nx, grid.nz
-    offsets = (np.arange(samples) + 0.5) / samples
-    sx = (grid.x[:-1, None] + grid.dx[:, None] * offsets).ravel()  # (nx * samples,)
-    sz = (grid.z[:-1, None] + grid.dz[:, None] * offsets).ravel()
-    count = np.zeros((nz * samples, nx * samples))
-    for xc, zc, rc in zip(x, z, r):
-        i0, i1 = np.searchsorted(sx, [xc - rc, xc + rc])
-        j0, j1 = np.searchsorted(sz, [zc - rc, zc + rc])
-        dx2 = (sx[i0:i1] - xc) ** 2
-        dz2 = (sz[j0:j1] - zc) ** 2
-        count[j0:j1, i0:i1] += dz2[:, None] + dx2[None, :] <= rc * rc
-    return count.reshape(nz, samples, nx, samples).mean(axis=(1, 3))
 
 
 def upper_envelope(x_grid: np.ndarray, x: np.ndarray, z: np.ndarray, r: np.ndarray, floor: float) -> np.ndarray:
@@ -160,7 +55,7 @@ def lower_envelope(x_grid: np.ndarray, x: np.ndarray, z: np.ndarray, r: np.ndarr
 
 
 def _envelope(x_grid: np.ndarray, x: np.ndarray, z: np.ndarray, r: np.ndarray, fill: float, upper: bool) -> np.ndarray:
-    x, z, r = _check_particles(x, z, r)
+    x, z, r = check_particles(x, z, r)
     sign = 1.0 if upper else -1.0
     return sign * np.maximum(sign * fill, Arcs.of(x, sign * z, r).highest(np.asarray(x_grid, dtype=float)))
 
@@ -361,7 +256,7 @@ def rebuild_porosity(
     """
     if (initial_porosity is None) == (kappa is None):
         raise ValueError("give exactly one of initial_porosity (incipient mound) or kappa (later stages)")
-    x, z, r = _check_particles(x, z, r)
+    x, z, r = check_particles(x, z, r)
     is_mound = np.asarray(is_mound, dtype=bool)
     if is_mound.shape != x.shape:
         raise ValueError(f"is_mound has shape {is_mound.shape}, expected {x.shape}")

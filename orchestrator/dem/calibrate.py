@@ -54,7 +54,7 @@ from scipy.optimize import least_squares, minimize, minimize_scalar
 from orchestrator.case.config import Case, parse_case
 from orchestrator.coupling import forces
 from orchestrator.coupling.particles import ParticleState
-from orchestrator.coupling.porosity import solid_fraction
+from orchestrator.coupling.cell_areas import solid_fraction
 from orchestrator.coupling.profile import mound_stones, nominal_diameter, state_profile
 from orchestrator.dem.mound import build_mound, stone_radii, stone_rows
 from orchestrator.flow.mesh import FlumeGrid

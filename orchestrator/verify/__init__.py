@@ -71,6 +71,9 @@ ABOUT: dict[str, About] = {
                           "135 deg of every clump shape of the table (orchestrator.dem.shapes), against a Monte Carlo "
                           "count of 2 million points each (standard error below 0.08 %)", "< 0.5 %",
                           "the clump shapes, no solver"),
+    "clump-porosity": About("the solid area of clumps cell by cell (overlaps counted once), as the porosity rebuild "
+                            "counts it, against the clumps' exact areas and a point-lattice count in every cell",
+                            "< 0.5 %", "84 clumps of the table's shapes on a graded flume grid, no solver"),
     "empty-flume": About("the paper's wave (H 0.2 m, T 2 s, h 0.6 m) in an empty flume: its height mid-flume against "
                          "the target, and the reflection from the envelope", "|height error| <= 5 % and K_r < 0.1",
                          "cases/empty-flume"),

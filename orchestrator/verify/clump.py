@@ -1,4 +1,5 @@
-"""Clump geometry against an independent count: the union volume and the projected area of every shape of the table.
+"""Clump geometry against an independent count: the union volume and the projected area of every shape of the table
+(``clump-volume``), and the solid area the porosity rebuild finds of clumps cell by cell (``clump-porosity``).
 
 The kernel (:mod:`orchestrator.dem.shapes`) integrates exact disc-union areas; here points are drawn uniformly in a box
 around the clump (a seeded generator, so the figure repeats) and counted inside if they lie in any sphere (volume,
@@ -15,8 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.coupling.cell_areas import union_cell_areas
 from orchestrator.dem import shapes
+from orchestrator.flow.mesh import FlumeGrid
 from orchestrator.verify import Figure, verification
+from orchestrator.verify.porosity import graded_edges
 
 BOUND_PERCENT = 0.5
 SAMPLES = 2_000_000
@@ -81,3 +85,59 @@ def clump_volume(workdir: Path) -> Figure:
                 f"{max(s for *_, s in flat):.3f} %, largest error {max(e / s for _, e, s in flat):.1f} standard errors")
     return Figure(name="clump-volume", value=worst, unit="%", bound=f"< {BOUND_PERCENT} %",
                   passed=worst < BOUND_PERCENT, details=details)
+
+
+PER_SHAPE = 12
+"""Clumps of each shape strewn over the grid, each at a seeded place and angle."""
+DN = 0.026
+"""Their nominal diameter (m): the stability mound's D_n50, about two cells across."""
+LATTICE = 32
+"""Sample points per cell and direction of the lattice count (a count is within about 1 / LATTICE of its cell)."""
+
+
+def strewn_clumps(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """PER_SHAPE clumps of every shape at seeded places and angles in a 0.6 m x 0.3 m window: the discs' x, z, radii,
+    body labels, and the clumps' summed exact areas (Green's theorem, :func:`orchestrator.dem.shapes.disc_union_area`).
+    """
+    x, z, r, body, exact = [], [], [], [], 0.0
+    for shape in shapes.SHAPES.values():
+        for _ in range(PER_SHAPE):
+            centres, radii, _ = shapes.place(shape, DN, (rng.uniform(0.05, 0.55), rng.uniform(0.05, 0.25)), rng)
+            x += list(centres[:, 0])
+            z += list(centres[:, 1])
+            r += list(radii)
+            body += [len(set(body))] * len(radii)
+            exact += shapes.disc_union_area(centres, radii)
+    return np.array(x), np.array(z), np.array(r), np.array(body), exact
+
+
+def lattice_areas(grid: FlumeGrid, x: np.ndarray, z: np.ndarray, r: np.ndarray, body: np.ndarray) -> np.ndarray:
+    """Each body's union counted on a LATTICE x LATTICE point lattice per cell, summed over the bodies (nz, nx)."""
+    offsets = (np.arange(LATTICE) + 0.5) / LATTICE
+    sx = (grid.x[:-1, None] + grid.dx[:, None] * offsets).ravel()
+    sz = (grid.z[:-1, None] + grid.dz[:, None] * offsets).ravel()
+    total = np.zeros(grid.shape)
+    for label in np.unique(body):
+        inside = np.zeros((sz.size, sx.size), dtype=bool)
+        for xc, zc, rc in zip(x[body == label], z[body == label], r[body == label]):
+            inside |= (sx[None, :] - xc) ** 2 + (sz[:, None] - zc) ** 2 <= rc * rc
+        total += inside.reshape(grid.nz, LATTICE, grid.nx, LATTICE).mean(axis=(1, 3)) * grid.areas()
+    return total
+
+
+@verification("clump-porosity")
+def clump_porosity(workdir: Path) -> Figure:
+    x, z, r, body, exact = strewn_clumps(np.random.default_rng(SEED))
+    # about two cells per clump's diameter, graded both ways: cell edges fall anywhere on the clumps
+    grid = FlumeGrid(graded_edges(0.6, 45, 2.0), graded_edges(0.3, 24, 0.5))
+    kernel = union_cell_areas(grid, x, z, r, body)
+    counted = lattice_areas(grid, x, z, r, body)
+    error = 100 * abs(kernel.sum() / exact - 1)
+    cells = np.abs(kernel - counted) / grid.areas()
+    details = (f"{int(body.max()) + 1} clumps ({PER_SHAPE} of each of {len(shapes.SHAPES)} shapes, D_n {DN} m) on a "
+               f"{grid.nx} x {grid.nz} graded grid: solid area {kernel.sum():.6e} m^2 against {exact:.6e} m^2 of the "
+               f"clumps' exact areas ({error:.2e} %), {counted.sum() / exact * 100 - 100:+.3f} % by a {LATTICE} x "
+               f"{LATTICE} lattice count per cell; largest cell difference from the count {cells.max() * 100:.3f} % "
+               f"of the cell, mean {cells.mean() * 100:.4f} %")
+    return Figure(name="clump-porosity", value=error, unit="%", bound=f"< {BOUND_PERCENT} %",
+                  passed=error < BOUND_PERCENT and cells.max() < 2.0 / LATTICE, details=details)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.coupling import porosity
+from orchestrator.coupling import cell_areas
 from orchestrator.flow.mesh import FlumeGrid
 from orchestrator.verify import Figure, verification
 
@@ -55,8 +55,8 @@ def lattice_errors(kind: str) -> tuple[float, float]:
         graded_edges(height, int(height / (1.7 * RADIUS)), 0.5),
     )
     areas, radii, window = grid.areas(), np.full(xs.size, RADIUS), width * height
-    exact = np.sum(porosity.solid_fraction(grid, xs, zs, radii) * areas) / window
-    sampled = np.sum(porosity.solid_fraction_supersampled(grid, xs, zs, radii, SUPERSAMPLES) * areas) / window
+    exact = np.sum(cell_areas.solid_fraction(grid, xs, zs, radii) * areas) / window
+    sampled = np.sum(cell_areas.solid_fraction_supersampled(grid, xs, zs, radii, SUPERSAMPLES) * areas) / window
     return 100 * abs(exact / fraction - 1), 100 * abs(sampled / fraction - 1)
 
 

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.coupling import porosity
+from orchestrator.coupling import cell_areas, porosity
 from orchestrator.flow.mesh import FlumeGrid, porosity_classes, rounded_porosity
 from orchestrator.verify import registry
 from orchestrator.verify.porosity import lattice
@@ -14,7 +14,7 @@ def _random_discs(rng, n, width, height, rmin=0.005, rmax=0.03):
 
 
 def test_quarter_disc_in_corner_cell():
-    area = porosity.disc_cell_areas(FlumeGrid([0.0, 1.0], [0.0, 1.0]), [0.0], [0.0], [0.5])
+    area = cell_areas.disc_cell_areas(FlumeGrid([0.0, 1.0], [0.0, 1.0]), [0.0], [0.0], [0.5])
     assert area.shape == (1, 1)
     assert area[0, 0] == pytest.approx(math.pi * 0.25 / 4, rel=1e-12)
 
@@ -22,7 +22,7 @@ def test_quarter_disc_in_corner_cell():
 def test_disc_split_over_four_cells_off_centre():
     # A disc at (0.3, 0.6) of radius 0.5 cut by x = 0.5 and z = 0.5: the strip areas have closed forms.
     r, xc, zc = 0.5, 0.3, 0.6
-    area = porosity.disc_cell_areas(FlumeGrid([-1.0, 0.5, 2.0], [-1.0, 0.5, 2.0]), [xc], [zc], [r])
+    area = cell_areas.disc_cell_areas(FlumeGrid([-1.0, 0.5, 2.0], [-1.0, 0.5, 2.0]), [xc], [zc], [r])
 
     def segment(d):  # area of the cap beyond a chord at distance d from the centre
         return r * r * math.acos(d / r) - d * math.sqrt(r * r - d * d)
@@ -39,7 +39,7 @@ def test_mound_map_sums_to_particle_cross_sections():
     grid = FlumeGrid(np.linspace(0.0, 2.0, 81), np.concatenate([[0.0], np.cumsum(np.geomspace(0.004, 0.02, 40))]))
     x, z, r = _random_discs(rng, 500, 2.0, grid.z[-1])
     inside = (x - r > 0) & (x + r < 2.0) & (z - r > 0) & (z + r < grid.z[-1])
-    phi = porosity.solid_fraction(grid, x[inside], z[inside], r[inside])
+    phi = cell_areas.solid_fraction(grid, x[inside], z[inside], r[inside])
     total = np.sum(phi * grid.areas())
     assert total == pytest.approx(np.sum(math.pi * r[inside] ** 2), rel=1e-10)
 
@@ -47,7 +47,7 @@ def test_mound_map_sums_to_particle_cross_sections():
 def test_parts_outside_the_grid_are_not_counted():
     # Half of the first disc sticks out on the left, the second lies wholly above the grid.
     grid = FlumeGrid(np.linspace(0, 1, 11), np.linspace(0, 1, 11))
-    area = porosity.disc_cell_areas(grid, [0.0, 0.5], [0.5, 1.5], [0.1, 0.1])
+    area = cell_areas.disc_cell_areas(grid, [0.0, 0.5], [0.5, 1.5], [0.1, 0.1])
     assert area.sum() == pytest.approx(math.pi * 0.01 / 2, rel=1e-12)
     assert np.all(area[:, 1:] == 0.0)
 
@@ -56,8 +56,8 @@ def test_exact_matches_supersampling():
     rng = np.random.default_rng(5)
     grid = FlumeGrid(np.linspace(0, 0.5, 26), np.linspace(0, 0.3, 16))
     x, z, r = _random_discs(rng, 60, 0.5, 0.3)
-    exact = porosity.solid_fraction(grid, x, z, r)
-    sampled = porosity.solid_fraction_supersampled(grid, x, z, r, samples=64)
+    exact = cell_areas.solid_fraction(grid, x, z, r)
+    sampled = cell_areas.solid_fraction_supersampled(grid, x, z, r, samples=64)
     assert np.max(np.abs(exact - sampled)) < 0.02
     assert np.max(exact) > 0.5
 
@@ -69,7 +69,7 @@ def test_lattice_interior_cells(kind, fraction):
     period_x = 0.02
     period_z = 0.02 if kind == "square" else 2 * math.sqrt(3) * 0.01
     grid = FlumeGrid(0.0037 + period_x * np.arange(8), 0.0051 + period_z * np.arange(5))
-    phi = porosity.solid_fraction(grid, xs, zs, np.full(xs.size, 0.01))
+    phi = cell_areas.solid_fraction(grid, xs, zs, np.full(xs.size, 0.01))
     np.testing.assert_allclose(phi, fraction, rtol=1e-10)
 
 
@@ -81,7 +81,7 @@ def test_lattice_verification_passes_and_names_its_figure(tmp_path):
 
 def test_invalid_input_names_the_field():
     with pytest.raises(ValueError, match="radius"):
-        porosity.disc_cell_areas(FlumeGrid([0.0, 1.0], [0.0, 1.0]), [0.5], [0.5], [0.0])
+        cell_areas.disc_cell_areas(FlumeGrid([0.0, 1.0], [0.0, 1.0]), [0.5], [0.5], [0.0])
     with pytest.raises(ValueError, match="is_mound"):
         porosity.rebuild_porosity(FlumeGrid([0.0, 1.0], [0.0, 1.0]), [0.5], [0.5], [0.1], [True, False], kappa=1.0)
     with pytest.raises(ValueError, match="porosity"):
@@ -116,7 +116,7 @@ def test_rebuild_calibrates_then_follows_compaction(tmp_path):
     assert first.porosity.min() > porosity.N_MIN
     solid = np.sum((1.0 - first.porosity) * grid.areas()) / first.kappa
     inside = porosity.outline_mask(grid, x, z, r)
-    assert solid == pytest.approx(np.sum(porosity.disc_cell_areas(grid, x, z, r)[inside]), rel=1e-10)
+    assert solid == pytest.approx(np.sum(cell_areas.disc_cell_areas(grid, x, z, r)[inside]), rel=1e-10)
     assert solid == pytest.approx(np.sum(math.pi * r**2), rel=0.03)
     # Squeeze the mound vertically by 10 % about the bed: more solid per cell, lower porosity.
     squeezed = np.where(is_mound, 0.02 + 0.9 * (z - 0.02), z)
