@@ -18,6 +18,7 @@ from orchestrator.flow.mesh import FlumeGrid
 
 
 def check_particles(x: np.ndarray, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The discs' centres and radii as 1D float arrays of one length; refuses radii <= 0 and non-finite values."""
     x, z, r = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, z, r))
     if not (x.shape == z.shape == r.shape) or x.ndim != 1:
         raise ValueError(f"particle x, z, radius must be 1D arrays of one length, got {x.shape}, {z.shape}, {r.shape}")

@@ -9,7 +9,7 @@ import shutil
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +45,7 @@ class Cluster:
     workers: int
     cores: int = 1
     scheduler: str | None = None
-    slurm: dict[str, Any] | None = field(default=None)
+    slurm: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.workers < 1 or self.cores < 1:

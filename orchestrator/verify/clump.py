@@ -100,14 +100,14 @@ def strewn_clumps(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.
     body labels, and the clumps' summed exact areas (Green's theorem, :func:`orchestrator.dem.shapes.disc_union_area`).
     """
     x, z, r, body, exact = [], [], [], [], 0.0
-    for shape in shapes.SHAPES.values():
-        for _ in range(PER_SHAPE):
-            centres, radii, _ = shapes.place(shape, DN, (rng.uniform(0.05, 0.55), rng.uniform(0.05, 0.25)), rng)
-            x += list(centres[:, 0])
-            z += list(centres[:, 1])
-            r += list(radii)
-            body += [len(set(body))] * len(radii)
-            exact += shapes.disc_union_area(centres, radii)
+    for label in range(len(shapes.SHAPES) * PER_SHAPE):
+        shape = list(shapes.SHAPES.values())[label // PER_SHAPE]
+        centres, radii, _ = shapes.place(shape, DN, (rng.uniform(0.05, 0.55), rng.uniform(0.05, 0.25)), rng)
+        x += list(centres[:, 0])
+        z += list(centres[:, 1])
+        r += list(radii)
+        body += [label] * len(radii)
+        exact += shapes.disc_union_area(centres, radii)
     return np.array(x), np.array(z), np.array(r), np.array(body), exact
 
 

@@ -20,6 +20,8 @@ import tomli_w
 from foamlib import FoamFile
 
 from orchestrator.case.config import load_case
+from orchestrator.pipeline.cluster import SLURM_LOGS
+from orchestrator.runtime.runfolder import RunLayout
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]
@@ -115,12 +117,15 @@ def test_a_storms_seas_run_as_slurm_jobs(slurm: dict[str, str], tmp_path: Path) 
     env = {"SLURM_CONF": slurm["SLURM_CONF"], "DASK_JOBQUEUE__SLURM__QUEUE": "debug",
            "DASK_JOBQUEUE__SLURM__MEMORY": "1GB", "DASK_JOBQUEUE__SLURM__WALLTIME": "00:20:00"}
     output(vofdem("run", str(case_file), "--out", str(out), "--slurm", "--workers", "2", env=env))
-    waves = [json.loads((out / "constant" / f"stage-{k}" / "waves" / "step.json").read_text()) for k in (1, 2)]
+    waves = [RunLayout(out).record(RunLayout.stage("constant", k, "waves")) for k in (1, 2)]
     job_ids = {w.get("slurm_job_id") for w in waves}
     assert all(job_ids), "a sea's wave run ran outside a Slurm job"
-    log = (Path(slurm["folder"]) / "slurmctld.log").read_text()
-    assert all(f"Allocate JobId={job} " in log for job in job_ids)
-    assert (out / "slurm-logs").is_dir() and (out / "report" / "report.html").exists()
+    sbatch_env = {**os.environ, "SLURM_CONF": slurm["SLURM_CONF"]}
+    for job in job_ids:
+        shown = subprocess.run(["scontrol", "show", "job", job], env=sbatch_env, capture_output=True, text=True,
+                               check=True)
+        assert "JobName=dask-worker" in shown.stdout
+    assert (out / SLURM_LOGS).is_dir() and (out / "report" / "report.html").exists()
 
 
 def _member_pid(member_dir: Path) -> int | None:
