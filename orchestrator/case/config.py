@@ -145,6 +145,12 @@ class Case(Section):
         return ("constant", "random") if self.monte_carlo.enabled else ("constant",)
 
     @property
+    def stages_decided_as_run_goes(self) -> bool:
+        """The adaptive stages of a regular wave: each ends when the mound has changed enough, so there is no plan
+        of them (:func:`orchestrator.case.storm.plan`)."""
+        return self.stages.rebuild == "adaptive" and self.waves.spectrum == "regular"
+
+    @property
     def wave_time(self) -> float:
         """Simulated wave time of a wave run: ``stages.wave_duration``; else for an irregular sea full waves and one
         whole sea realisation (a storm runs as many of these as it needs, orchestrator.case.storm), for a regular

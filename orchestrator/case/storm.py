@@ -51,7 +51,7 @@ def realisation_seed(phase_seed: int, case_stage: int, realisation: int) -> int:
 def plan(case: Case) -> tuple[RunStage, ...]:
     """Every run stage of ``case``, in order. Refuses the adaptive stages of regular waves, whose number is
     decided as the run goes (:mod:`orchestrator.pipeline.stages`)."""
-    if case.stages.rebuild == "adaptive" and case.waves.spectrum == "regular":
+    if case.stages_decided_as_run_goes:
         raise ValueError("adaptive stages of regular waves are decided as the run goes: there is no plan of them")
     stages: list[RunStage] = []
     for k, duration in enumerate(case.stage_durations):

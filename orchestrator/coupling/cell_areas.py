@@ -191,6 +191,13 @@ def solid_fraction(grid: FlumeGrid, x: np.ndarray, z: np.ndarray, r: np.ndarray)
     return disc_cell_areas(grid, x, z, r) / grid.areas()
 
 
+def sub_cell_points(grid: FlumeGrid, samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """The x and z of a samples x samples sub-grid's centres in every cell: (nx * samples,), (nz * samples,)."""
+    offsets = (np.arange(samples) + 0.5) / samples
+    return ((grid.x[:-1, None] + grid.dx[:, None] * offsets).ravel(),
+            (grid.z[:-1, None] + grid.dz[:, None] * offsets).ravel())
+
+
 def solid_fraction_supersampled(
     grid: FlumeGrid,
     x: np.ndarray,
@@ -207,9 +214,7 @@ def solid_fraction_supersampled(
     if samples < 1:
         raise ValueError(f"samples = {samples} must be >= 1")
     nx, nz = grid.nx, grid.nz
-    offsets = (np.arange(samples) + 0.5) / samples
-    sx = (grid.x[:-1, None] + grid.dx[:, None] * offsets).ravel()  # (nx * samples,)
-    sz = (grid.z[:-1, None] + grid.dz[:, None] * offsets).ravel()
+    sx, sz = sub_cell_points(grid, samples)
     count = np.zeros((nz * samples, nx * samples))
     for xc, zc, rc in zip(x, z, r):
         i0, i1 = np.searchsorted(sx, [xc - rc, xc + rc])

@@ -94,7 +94,7 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
         run.step(layout.mound_porosity(variant),
                  lambda folder: porosity_from_particles(case, particles, folder, kappa=None))
     kappa = PorosityField.load(layout.porosity(variant, 0)).kappa
-    if case.stages.rebuild == "adaptive" and case.waves.spectrum == "regular":
+    if case.stages_decided_as_run_goes:
         yield from _adaptive_stages(run, variant, case, budget, kappa, shared, show_progress, label)
     else:
         yield from planned_stages(run, variant, case, budget, kappa, shared, show_progress, label, tasks)

@@ -52,7 +52,7 @@ def storm_cluster(case: Case, workers: int | None, scheduler: str | None, slurm:
     cores of the case's widest wave run."""
     if workers is None and scheduler is None and not slurm:
         return None
-    stages = [] if case.stages.rebuild == "adaptive" and case.waves.spectrum == "regular" else plan(case)
+    stages = () if case.stages_decided_as_run_goes else plan(case)
     count = workers or max((s.realisations for s in stages), default=1)
     ranks = max((case.wave_ranks(s.number) for s in stages), default=case.resources.openfoam_ranks)
     return Cluster(count, ranks, scheduler, {} if slurm else None)

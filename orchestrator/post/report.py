@@ -72,8 +72,7 @@ class RunResults:
     def run_stages(self) -> tuple[RunStage, ...] | None:
         """The case's planned run stages (a storm's realisations among them), or None for the adaptive stages of a
         regular wave, as many as the run made."""
-        adaptive = self.case.stages.rebuild == "adaptive" and self.case.waves.spectrum == "regular"
-        return None if adaptive else plan(self.case)
+        return None if self.case.stages_decided_as_run_goes else plan(self.case)
 
     def stages(self, variant: str) -> list[int]:
         return self.layout.stages(variant, None if self.run_stages is None else len(self.run_stages))

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.coupling.cell_areas import union_cell_areas
+from orchestrator.coupling.cell_areas import sub_cell_points, union_cell_areas
 from orchestrator.dem import shapes
 from orchestrator.flow.mesh import FlumeGrid
 from orchestrator.verify import Figure, verification
@@ -113,9 +113,7 @@ def strewn_clumps(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.
 
 def lattice_areas(grid: FlumeGrid, x: np.ndarray, z: np.ndarray, r: np.ndarray, body: np.ndarray) -> np.ndarray:
     """Each body's union counted on a LATTICE x LATTICE point lattice per cell, summed over the bodies (nz, nx)."""
-    offsets = (np.arange(LATTICE) + 0.5) / LATTICE
-    sx = (grid.x[:-1, None] + grid.dx[:, None] * offsets).ravel()
-    sz = (grid.z[:-1, None] + grid.dz[:, None] * offsets).ravel()
+    sx, sz = sub_cell_points(grid, LATTICE)
     total = np.zeros(grid.shape)
     for label in np.unique(body):
         inside = np.zeros((sz.size, sx.size), dtype=bool)
