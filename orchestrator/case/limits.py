@@ -32,6 +32,11 @@ per L and psi = 0.3 (docs/method/resolution.md, *The Courant number of a shallow
 height, change 0.48 % per wavelength, where 0.2 kept -0.09 % but grew it 1.06 % per wavelength; the flume passes
 less of its first harmonic's energy to the higher ones (its second harmonic grows 7.0 % per L against 9.4 %) and
 its measured wavenumber comes within 0.2 % of the stream function's (0.4-1.5 % at 0.2). 2.0x the steps of 0.2."""
+CELL_COURANT_RATIO = 2.0
+"""Largest ``flume.cell_courant / flume.courant`` (interFoam's maxCo / maxAlphaCo) at which the case check judges
+a wave's propagation by PROPAGATION_LOSS, measured with the two equal: over the wave matrix at 80 per L and Courant
+0.2, a cells' Courant number of 0.4 changed no wave's height by more per wavelength than 0.2 did (0.07-0.95 %
+against 0.15-1.27 %) and kept every height error within 5 % (docs/method/resolution.md)."""
 COURANT_URSELL = 20.0
 """Ursell number H L^2 / h^3 above which ``flume.courant = "auto"`` takes COURANT_NONLINEAR: the wave matrix kept
 every wave up to Ur 19.8 (kh 0.5, H/L 0.01: 0.95 % per wavelength) at COURANT and its one wave above, Ur 39.7, at

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 
-from orchestrator.case.limits import PROPAGATION_BOUND, PROPAGATION_LOSS, SOLVER, Setting, kh_bracket, propagation_loss
+from orchestrator.case.limits import (
+    CELL_COURANT_RATIO, PROPAGATION_BOUND, PROPAGATION_LOSS, SOLVER, Setting, kh_bracket, propagation_loss,
+)
 from orchestrator.case.sections import Flume
 
 
@@ -24,6 +26,9 @@ def unjudged(flume: Flume) -> str | None:
         measured = ", ".join(f"psi = {psi:g} at Courant {co:g}" for psi, co in sorted(PROPAGATION_LOSS))
         return (f"flume.crank_nicolson = {flume.crank_nicolson:g} at flume.courant = {flume.courant:g}: the wave "
                 f"matrix measured {measured}")
+    if flume.max_cell_courant > CELL_COURANT_RATIO * flume.courant:
+        return (f"flume.cell_courant = {flume.max_cell_courant:g} is above {CELL_COURANT_RATIO:g} x flume.courant = "
+                f"{flume.courant:g}: the wave matrix measured the cells' Courant number up to that ratio")
     return None
 
 

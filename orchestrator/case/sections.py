@@ -12,8 +12,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from orchestrator.case.geometry import Trapezoid
 from orchestrator.case.limits import (
-    CELLS_PER_WAVE_HEIGHT, CELLS_PER_WAVELENGTH, COURANT, COURANT_NONLINEAR, COURANT_URSELL, CRANK_NICOLSON, DEM_DT_AUTO,
-    DEM_DT_SAFETY, MONTE_CARLO_SIGMAS, PROPAGATION_BOUND, REALISATION_TOLERANCE, SOLVER,
+    CELL_COURANT_RATIO, CELLS_PER_WAVE_HEIGHT, CELLS_PER_WAVELENGTH, COURANT, COURANT_NONLINEAR, COURANT_URSELL,
+    CRANK_NICOLSON, DEM_DT_AUTO, DEM_DT_SAFETY, MONTE_CARLO_SIGMAS, PROPAGATION_BOUND, REALISATION_TOLERANCE, SOLVER,
 )
 from orchestrator.physics import relations
 from orchestrator.physics.theory import select_theory
@@ -63,9 +63,15 @@ class Flume(Section):
     crank_nicolson: OffCentring = Field(
         CRANK_NICOLSON, description="interFoam's time scheme: Crank-Nicolson off-centring psi (0 = Euler, 1 = pure)")
     courant: Annotated[float, Field(gt=0, le=1)] = Field(
-        description=f"interFoam's maxCo and maxAlphaCo, the Courant number its adjustable step keeps; auto: {COURANT:g}, "
-                    f"or {COURANT_NONLINEAR:g} where a stage's waves' Ursell number H L^2 / h^3 exceeds "
-                    f"{COURANT_URSELL:g}", json_schema_extra=AUTO)
+        description=f"interFoam's maxAlphaCo, the Courant number its adjustable step keeps at the free surface (and "
+                    f"everywhere, unless cell_courant says otherwise); auto: {COURANT:g}, or {COURANT_NONLINEAR:g} "
+                    f"where a stage's waves' Ursell number H L^2 / h^3 exceeds {COURANT_URSELL:g}",
+        json_schema_extra=AUTO)
+    cell_courant: Annotated[float, Field(gt=0, le=1)] | None = Field(
+        None, description="interFoam's maxCo, the Courant number every cell keeps, from courant up; absent: courant. Above "
+                    "it, fast air far above the water no longer sets the step; the case check judges the wave's "
+                    f"propagation up to cell_courant = {CELL_COURANT_RATIO:g} courant, where the wave matrix "
+                    "measured it")
     solver: Solver = Field(SOLVER, description="OpenFOAM application: interFoam (MULES alpha advection) or "
                                                "interIsoFoam (isoAdvector's geometric advection, a sharper surface)")
     check_propagation: bool = Field(True, description="refuse a dx that the wave matrix showed to lose more than "
@@ -73,6 +79,9 @@ class Flume(Section):
 
     @model_validator(mode="after")
     def _depth_below_top(self) -> Flume:
+        if self.cell_courant is not None and self.cell_courant < self.courant:
+            raise ValueError(f"cell_courant = {self.cell_courant:g} must be >= flume.courant = {self.courant:g} "
+                             "(maxCo below maxAlphaCo would set the surface's step too)")
         if self.depth >= self.height:
             raise ValueError(f"depth = {self.depth} m must be < flume.height = {self.height} m")
         if self.sponge_length >= self.length:
@@ -81,6 +90,11 @@ class Flume(Section):
             raise ValueError(f"dx = {self.dx} m, dz = {self.dz} m: need >= 2 cells along the flume "
                              f"(dx <= {self.length / 2:g} m) and below the water (dz <= {self.depth / 2:g} m)")
         return self
+
+    @property
+    def max_cell_courant(self) -> float:
+        """interFoam's maxCo: ``cell_courant``, or ``courant`` where none is given."""
+        return self.courant if self.cell_courant is None else self.cell_courant
 
     @property
     def cell_count(self) -> int:

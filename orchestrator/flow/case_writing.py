@@ -325,7 +325,7 @@ def _set_control(case: Case, case_dir: Path, sampling: ExportGrid) -> None:
     # full fields about once per wave period (ParaView; the kinematics come from the sampling set),
     # spaced so that the end time is written too
     control["writeInterval"] = end / max(1, round(end / max(case.waves.period, interval)))
-    control["maxCo"] = case.flume.courant
+    control["maxCo"] = case.flume.max_cell_courant
     control["maxAlphaCo"] = case.flume.courant
     control["maxDeltaT"] = interval
     control["functions"] = {

@@ -130,10 +130,17 @@ def test_courant_number_is_the_adjustable_steps_limit(tmp_path):
     assert ratio == pytest.approx(2.5, rel=0.05)
 
 
-@pytest.mark.parametrize("key, value", [("crank_nicolson", 1.5), ("courant", 0.0), ("courant", 1.2)])
+def test_the_cells_courant_number_may_exceed_the_surfaces(tmp_path):
+    write_wave_case(make_case(flume={"courant": 0.2, "cell_courant": 0.4}), tmp_path / "case")
+    control = FoamFile(tmp_path / "case" / "system" / "controlDict")
+    assert control["maxCo"] == 0.4 and control["maxAlphaCo"] == 0.2
+
+
+@pytest.mark.parametrize("key, value", [("crank_nicolson", 1.5), ("courant", 0.0), ("courant", 1.2),
+                                        ("cell_courant", 1.2), ("cell_courant", 0.1)])
 def test_time_scheme_outside_its_range_is_refused(key, value):
     with pytest.raises(CaseError, match=key):
-        make_case(flume={key: value})
+        make_case(flume={key: value, "courant": 0.2} if key == "cell_courant" else {key: value})
 
 
 @pytest.mark.parametrize("depth", [0.3, 0.3037])
