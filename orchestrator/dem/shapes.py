@@ -105,21 +105,73 @@ def _free_arcs(covered: list[tuple[float, float]]) -> list[tuple[float, float]]:
     return free
 
 
+def _boundary_arcs(centres: np.ndarray, radii: np.ndarray) -> list[tuple[float, float, float, float, float]]:
+    """The union's boundary as arcs (c_x, c_z, r, t0, t1) of its circles, each lying in no other disc,
+    anticlockwise."""
+    centres, radii = np.asarray(centres, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float)
+    arcs = []
+    for i in np.flatnonzero(radii > 0):
+        covered = _covered_arcs(int(i), centres, radii)
+        if covered is not None:
+            (cx, cz), r = centres[i], float(radii[i])
+            arcs += [(float(cx), float(cz), r, t0, t1) for t0, t1 in _free_arcs(covered)]
+    return arcs
+
+
 def disc_union_area(centres: np.ndarray, radii: np.ndarray) -> float:
     """Area of the union of discs, exact: Green's theorem A = 1/2 oint (x dz - z dx) over the union's boundary,
     the arcs of each circle that lie in no other disc; an arc t0..t1 of the circle (c, r) gives
     1/2 [r c_x (sin t1 - sin t0) - r c_z (cos t1 - cos t0) + r^2 (t1 - t0)]."""
+    return sum(0.5 * (r * cx * (math.sin(t1) - math.sin(t0)) - r * cz * (math.cos(t1) - math.cos(t0))
+                      + r * r * (t1 - t0)) for cx, cz, r, t0, t1 in _boundary_arcs(centres, radii))
+
+
+ARC_NODES = 32
+"""Gauss-Legendre nodes per boundary arc for :func:`disc_union_moments`: its integrands are trigonometric
+polynomials of degree <= 4, integrated to ~1e-20 of themselves over a whole turn."""
+
+
+def disc_union_moments(centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """[A, int x dA, int z dA, int x^2 dA, int z^2 dA, int x z dA] of the union of discs, by Green's theorem over
+    its boundary arcs (x = c_x + r cos t, z = c_z + r sin t): int x^a z^b dA = oint x^(a+1) z^b / (a+1) dz."""
+    t, w = np.polynomial.legendre.leggauss(ARC_NODES)
+    total = np.zeros(6)
+    for cx, cz, r, t0, t1 in _boundary_arcs(centres, radii):
+        ts = t0 + (t1 - t0) * (t + 1) / 2
+        x, z, dz = cx + r * np.cos(ts), cz + r * np.sin(ts), r * np.cos(ts) * (t1 - t0) / 2
+        total += np.array([x, x**2 / 2, x * z, x**3 / 3, x * z**2, x**2 * z / 2]) @ (w * dz)
+    return total
+
+
+@dataclass(frozen=True)
+class Body:
+    """A clump's rigid-body properties at unit density: volume, centre of mass (x, z) and the inertia tensor
+    about it per unit density (axes x, y, z; y normal to the flume's plane)."""
+
+    volume: float
+    centre: np.ndarray
+    inertia: np.ndarray
+
+
+def rigid_body(centres: np.ndarray, radii: np.ndarray, nodes: int = GAUSS_NODES) -> Body:
+    """The volume, centre of mass and inertia of the union of spheres with centres in the x-z plane, overlaps
+    counted once (LIGGGHTS' rigid bodies sum their spheres and count overlaps twice). Each section y cuts the union
+    of discs of :func:`section_area`, whose moments :func:`disc_union_moments` gives; over y (symmetric, so the
+    centre has y = 0 and I_xy = I_yz = 0) by the quadrature of :func:`union_volume`:
+    I_xx = int (y^2 + z^2) dV, I_yy = int (x^2 + z^2) dV, I_zz = int (x^2 + y^2) dV, I_xz = -int x z dV, then moved
+    to the centre of mass c by the parallel-axis theorem, I_c = I - V (|c|^2 E - c c^T)."""
     centres, radii = np.asarray(centres, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float)
-    area = 0.0
-    for i in np.flatnonzero(radii > 0):
-        covered = _covered_arcs(int(i), centres, radii)
-        if covered is None:
-            continue
-        (cx, cz), r = centres[i], radii[i]
-        for t0, t1 in _free_arcs(covered):
-            area += 0.5 * (r * cx * (math.sin(t1) - math.sin(t0)) - r * cz * (math.cos(t1) - math.cos(t0))
-                           + r * r * (t1 - t0))
-    return area
+    t, w = np.polynomial.legendre.leggauss(nodes)
+    breaks = _section_breaks(centres, radii)
+    m = np.zeros(7)
+    for a, b in zip(breaks[:-1], breaks[1:]):
+        for wk, yk in zip(w * (b - a) / 2, a + (b - a) * (t + 1) / 2):
+            moments = disc_union_moments(centres, np.sqrt(np.clip(radii**2 - yk * yk, 0.0, None)))
+            m += wk * np.append(moments, yk * yk * moments[0])
+    volume, sx, sz, xx, zz, xz, yy = 2 * m
+    c = np.array([sx / volume, 0.0, sz / volume])
+    about_origin = np.array([[yy + zz, 0.0, -xz], [0.0, xx + zz, 0.0], [-xz, 0.0, xx + yy]])
+    return Body(volume, c[[0, 2]], about_origin - volume * (c @ c * np.eye(3) - np.outer(c, c)))
 
 
 def _section_breaks(centres: np.ndarray, radii: np.ndarray) -> np.ndarray:

@@ -107,3 +107,45 @@ def test_a_placed_clump_keeps_its_shape_and_repeats_with_its_seed() -> None:
     middle = (first[0] * radii[:, None] ** 3).sum(axis=0) / (radii**3).sum()
     assert np.allclose(middle, [1.0, 0.2])
     assert shapes.union_volume(*first[:2]) == pytest.approx(0.03**3, rel=1e-10)
+
+
+def test_one_sphere_has_the_inertia_of_a_sphere() -> None:
+    body = shapes.rigid_body(np.array([[0.3, -0.2]]), np.array([0.7]))
+    assert body.volume == pytest.approx(sphere_volume(0.7), rel=1e-12)
+    assert np.allclose(body.centre, [0.3, -0.2], rtol=0, atol=1e-12)
+    assert np.allclose(body.inertia, 0.4 * body.volume * 0.7**2 * np.eye(3), rtol=0, atol=1e-12)
+
+
+def test_spheres_apart_add_up_by_the_parallel_axis_theorem() -> None:
+    centres, radii = np.array([[0.0, 0.0], [3.0, 1.0]]), np.array([1.0, 0.5])
+    body = shapes.rigid_body(centres, radii)
+    volumes = sphere_volume(radii)
+    centre = volumes @ centres / volumes.sum()
+    expected = np.zeros((3, 3))
+    for (x, z), r, v in zip(centres - centre, radii, volumes):
+        d = np.array([x, 0.0, z])
+        expected += 0.4 * v * r * r * np.eye(3) + v * (d @ d * np.eye(3) - np.outer(d, d))
+    assert body.volume == pytest.approx(volumes.sum(), rel=1e-12)
+    assert np.allclose(body.centre, centre, rtol=0, atol=1e-12)
+    assert np.allclose(body.inertia, expected, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["tapered", "block"])
+def test_a_clumps_centre_and_inertia_match_a_point_lattice(name: str) -> None:
+    centres, radii = shapes.SHAPES[name].arrays()
+    body = shapes.rigid_body(centres, radii)
+    h = 0.03
+    lo, hi = (centres - radii[:, None]).min(axis=0), (centres + radii[:, None]).max(axis=0)
+    x, y, z = np.meshgrid(*(np.arange(a + h / 2, b, h) for a, b in ((lo[0], hi[0]), (-radii.max(), radii.max()),
+                                                                      (lo[1], hi[1]))), indexing="ij")
+    inside = np.zeros(x.shape, dtype=bool)
+    for (cx, cz), r in zip(centres, radii):
+        inside |= (x - cx) ** 2 + y**2 + (z - cz) ** 2 <= r * r
+    p = np.column_stack([x[inside], y[inside], z[inside]])
+    volume = inside.sum() * h**3
+    centre = p.mean(axis=0)
+    d = p - centre
+    inertia = h**3 * ((d * d).sum() * np.eye(3) - d.T @ d)
+    assert body.volume == pytest.approx(volume, rel=2e-3)
+    assert np.allclose(body.centre, centre[[0, 2]], rtol=0, atol=2e-3)
+    assert np.allclose(body.inertia, inertia, rtol=0, atol=3e-3 * np.abs(inertia).max())
