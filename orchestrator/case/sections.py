@@ -78,10 +78,14 @@ class Flume(Section):
                                                       f"{PROPAGATION_BOUND:g} % of the height before the structure")
 
     @model_validator(mode="after")
-    def _depth_below_top(self) -> Flume:
+    def _cells_from_the_surfaces_courant_number_up(self) -> Flume:
         if self.cell_courant is not None and self.cell_courant < self.courant:
             raise ValueError(f"cell_courant = {self.cell_courant:g} must be >= flume.courant = {self.courant:g} "
                              "(maxCo below maxAlphaCo would set the surface's step too)")
+        return self
+
+    @model_validator(mode="after")
+    def _depth_below_top(self) -> Flume:
         if self.depth >= self.height:
             raise ValueError(f"depth = {self.depth} m must be < flume.height = {self.height} m")
         if self.sponge_length >= self.length:

@@ -23,7 +23,9 @@ sits inside the 0.4-0.7 quoted for armourstone (see docs/method/shapes.md on wha
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -153,27 +155,6 @@ class Body:
     inertia: np.ndarray
 
 
-def rigid_body(centres: np.ndarray, radii: np.ndarray, nodes: int = GAUSS_NODES) -> Body:
-    """The volume, centre of mass and inertia of the union of spheres with centres in the x-z plane, overlaps
-    counted once (LIGGGHTS' rigid bodies sum their spheres and count overlaps twice). Each section y cuts the union
-    of discs of :func:`section_area`, whose moments :func:`disc_union_moments` gives; over y (symmetric, so the
-    centre has y = 0 and I_xy = I_yz = 0) by the quadrature of :func:`union_volume`:
-    I_xx = int (y^2 + z^2) dV, I_yy = int (x^2 + z^2) dV, I_zz = int (x^2 + y^2) dV, I_xz = -int x z dV, then moved
-    to the centre of mass c by the parallel-axis theorem, I_c = I - V (|c|^2 E - c c^T)."""
-    centres, radii = np.asarray(centres, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float)
-    t, w = np.polynomial.legendre.leggauss(nodes)
-    breaks = _section_breaks(centres, radii)
-    m = np.zeros(7)
-    for a, b in zip(breaks[:-1], breaks[1:]):
-        for wk, yk in zip(w * (b - a) / 2, a + (b - a) * (t + 1) / 2):
-            moments = disc_union_moments(centres, np.sqrt(np.clip(radii**2 - yk * yk, 0.0, None)))
-            m += wk * np.append(moments, yk * yk * moments[0])
-    volume, sx, sz, xx, zz, xz, yy = 2 * m
-    c = np.array([sx / volume, 0.0, sz / volume])
-    about_origin = np.array([[yy + zz, 0.0, -xz], [0.0, xx + zz, 0.0], [-xz, 0.0, xx + yy]])
-    return Body(volume, c[[0, 2]], about_origin - volume * (c @ c * np.eye(3) - np.outer(c, c)))
-
-
 def _section_breaks(centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Heights y >= 0 where A(y) is not smooth: a sphere's pole (y = r_i) and where two sections' circles touch,
     rho_i +- rho_j = d with rho^2 = r^2 - y^2 (p = rho_i from p^2 - q^2 = r_i^2 - r_j^2 and p +- q = d)."""
@@ -191,24 +172,54 @@ def _section_breaks(centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     return np.unique(np.clip(breaks, 0.0, radii.max()))
 
 
+def section_radii(radii: np.ndarray, y: float) -> np.ndarray:
+    """rho_i = sqrt(r_i^2 - y^2) (0 beyond a pole): the discs the plane at distance y from the centres' plane cuts
+    from the spheres."""
+    return np.sqrt(np.clip(radii**2 - y * y, 0.0, None))
+
+
 def section_area(centres: np.ndarray, radii: np.ndarray, y: float) -> float:
     """A(y): the area the plane at distance y from the centres' plane cuts from the union of the spheres."""
-    rho = np.sqrt(np.clip(radii**2 - y * y, 0.0, None))
-    return disc_union_area(centres, rho)
+    return disc_union_area(centres, section_radii(radii, y))
 
 
-def union_volume(centres: np.ndarray, radii: np.ndarray, nodes: int = GAUSS_NODES) -> float:
-    """V = 2 int_0^r_max A(y) dy, the volume of the union of spheres with centres in one plane, overlaps counted once:
-    Gauss-Legendre quadrature of ``nodes`` points on each piece between the heights where A(y) is not smooth
-    (:func:`_section_breaks`); exact for one sphere (A is a polynomial there), converged for more."""
-    centres, radii = np.asarray(centres, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float)
+def _through_sections(centres: np.ndarray, radii: np.ndarray, of_section: Callable[[float], Any], nodes: int) -> Any:
+    """2 int_0^r_max f(y) dy of a measure f of the sections (a number or an array; f(-y) = f(y)): Gauss-Legendre
+    quadrature of ``nodes`` points on each piece between the heights where the sections are not smooth
+    (:func:`_section_breaks`)."""
     t, w = np.polynomial.legendre.leggauss(nodes)
     breaks = _section_breaks(centres, radii)
     total = 0.0
     for a, b in zip(breaks[:-1], breaks[1:]):
         ys = a + (b - a) * (t + 1) / 2
-        total += (b - a) / 2 * sum(wk * section_area(centres, radii, yk) for wk, yk in zip(w, ys))
+        total += (b - a) / 2 * sum(wk * of_section(yk) for wk, yk in zip(w, ys))
     return 2 * total
+
+
+def union_volume(centres: np.ndarray, radii: np.ndarray, nodes: int = GAUSS_NODES) -> float:
+    """V = 2 int_0^r_max A(y) dy, the volume of the union of spheres with centres in one plane, overlaps counted once,
+    by :func:`_through_sections`; exact for one sphere (A is a polynomial there), converged for more."""
+    centres, radii = np.asarray(centres, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float)
+    return _through_sections(centres, radii, lambda y: section_area(centres, radii, y), nodes)
+
+
+def rigid_body(centres: np.ndarray, radii: np.ndarray, nodes: int = GAUSS_NODES) -> Body:
+    """The volume, centre of mass and inertia of the union of spheres with centres in the x-z plane, overlaps
+    counted once (LIGGGHTS' rigid bodies sum their spheres and count overlaps twice). Each section y cuts the union
+    of discs of :func:`section_radii`, whose moments :func:`disc_union_moments` gives; over y (symmetric, so the
+    centre has y = 0 and I_xy = I_yz = 0) by :func:`union_volume`'s quadrature:
+    I_xx = int (y^2 + z^2) dV, I_yy = int (x^2 + z^2) dV, I_zz = int (x^2 + y^2) dV, I_xz = -int x z dV, then moved
+    to the centre of mass c by the parallel-axis theorem, I_c = I - V (|c|^2 E - c c^T)."""
+    centres, radii = np.asarray(centres, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float)
+
+    def moments(y: float) -> np.ndarray:
+        section = disc_union_moments(centres, section_radii(radii, y))
+        return np.append(section, y * y * section[0])
+
+    volume, sx, sz, xx, zz, xz, yy = _through_sections(centres, radii, moments, nodes)
+    c = np.array([sx / volume, 0.0, sz / volume])
+    about_origin = np.array([[yy + zz, 0.0, -xz], [0.0, xx + zz, 0.0], [-xz, 0.0, xx + yy]])
+    return Body(volume, c[[0, 2]], about_origin - volume * (c @ c * np.eye(3) - np.outer(c, c)))
 
 
 def nominal_diameter(centres: np.ndarray, radii: np.ndarray) -> float:

@@ -152,9 +152,13 @@ def test_a_setting_the_matrix_did_not_measure_is_not_judged(tmp_path: Path, sett
 
 
 def test_cells_faster_than_the_matrix_measured_are_not_judged(tmp_path: Path) -> None:
-    assert load_case(write_case(tmp_path, edited(flume__cell_courant=0.4))).unjudged_propagation is None
-    case = load_case(write_case(tmp_path, edited(flume__cell_courant=0.41)))
-    assert "flume.cell_courant = 0.41 is above 2 x flume.courant = 0.2" in case.unjudged_propagation
+    from orchestrator.case.limits import CELL_COURANT_RATIO
+
+    limit = CELL_COURANT_RATIO * BASE["flume"]["courant"]
+    assert load_case(write_case(tmp_path, edited(flume__cell_courant=limit))).unjudged_propagation is None
+    case = load_case(write_case(tmp_path, edited(flume__cell_courant=limit + 0.01)))
+    assert (f"flume.cell_courant = {limit + 0.01:g} is above {CELL_COURANT_RATIO:g} x flume.courant = "
+            f"{BASE['flume']['courant']:g}") in case.unjudged_propagation
 
 
 def test_missing_key(tmp_path: Path) -> None:

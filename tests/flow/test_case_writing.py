@@ -136,11 +136,12 @@ def test_the_cells_courant_number_may_exceed_the_surfaces(tmp_path):
     assert control["maxCo"] == 0.4 and control["maxAlphaCo"] == 0.2
 
 
-@pytest.mark.parametrize("key, value", [("crank_nicolson", 1.5), ("courant", 0.0), ("courant", 1.2),
-                                        ("cell_courant", 1.2), ("cell_courant", 0.1)])
-def test_time_scheme_outside_its_range_is_refused(key, value):
+@pytest.mark.parametrize("key, flume", [("crank_nicolson", {"crank_nicolson": 1.5}), ("courant", {"courant": 0.0}),
+                                        ("courant", {"courant": 1.2}), ("cell_courant", {"cell_courant": 1.2}),
+                                        ("cell_courant", {"courant": 0.2, "cell_courant": 0.1})])
+def test_time_scheme_outside_its_range_is_refused(key, flume):
     with pytest.raises(CaseError, match=key):
-        make_case(flume={key: value, "courant": 0.2} if key == "cell_courant" else {key: value})
+        make_case(flume=flume)
 
 
 @pytest.mark.parametrize("depth", [0.3, 0.3037])

@@ -120,9 +120,9 @@ def test_a_storms_seas_run_as_slurm_jobs(slurm: dict[str, str], tmp_path: Path) 
     waves = [RunLayout(out).record(RunLayout.stage("constant", k, "waves")) for k in (1, 2)]
     job_ids = {w.get("slurm_job_id") for w in waves}
     assert all(job_ids), "a sea's wave run ran outside a Slurm job"
-    sbatch_env = {**os.environ, "SLURM_CONF": slurm["SLURM_CONF"]}
+    slurm_env = {**os.environ, "SLURM_CONF": slurm["SLURM_CONF"]}
     for job in job_ids:
-        shown = subprocess.run(["scontrol", "show", "job", job], env=sbatch_env, capture_output=True, text=True,
+        shown = subprocess.run(["scontrol", "show", "job", job], env=slurm_env, capture_output=True, text=True,
                                check=True)
         assert "JobName=dask-worker" in shown.stdout
     assert (out / SLURM_LOGS).is_dir() and (out / "report" / "report.html").exists()
