@@ -7,7 +7,7 @@ circles of the full radius r. For a CFD cell c = [x0, x1] x [z0, z1] the **areal
 
 with D_i the disc of particle i and |c| = (x1 - x0)(z1 - z0). |D_i ∩ c| is computed exactly
 (:mod:`orchestrator.coupling.cell_areas`). Contact overlaps of the DEM (< 1 % of r) are counted twice; parts of
-discs outside the grid are not counted.
+discs outside the grid are not counted. A clump's discs are one union (``body``), their overlaps counted once.
 
 A plane through sphere centres is far denser than the 3D packing it stands for (a hexagonal
 layer of discs covers pi / (2 sqrt 3) = 0.91 of the plane, while a rubble mound has n ~ 0.38), so the
@@ -36,7 +36,8 @@ from scipy import ndimage
 from scipy.optimize import brentq
 
 from orchestrator.case.config import Case
-from orchestrator.coupling.cell_areas import check_particles, solid_fraction
+from orchestrator.coupling.bodies import Bodies
+from orchestrator.coupling.cell_areas import check_particles, solid_fraction, union_cell_areas
 from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
 from orchestrator.flow.case_writing import mound_d50
 from orchestrator.flow.mesh import MIN_POROSITY as N_MIN
@@ -245,6 +246,7 @@ def rebuild_porosity(
     initial_porosity: float | None = None,
     kappa: float | None = None,
     window: tuple[int, int] = (1, 1),
+    body: np.ndarray | None = None,
 ) -> PorosityField:
     """Particles -> per-cell volume porosity (eq. P1-P3), mound mask and mean mound porosity.
 
@@ -252,7 +254,8 @@ def rebuild_porosity(
     stages pass that stage-1 ``kappa`` back so that porosity follows the packing. Exactly one of
     the two must be given. ``is_mound`` selects the mound's particles for the mask (all particles,
     bed included, carry solid). ``window`` (rows, columns) coarse-grains phi first over the cells inside
-    the pile's outline (:func:`coarse_grain`, :func:`outline_mask`); cells outside it are open water.
+    the pile's outline (:func:`coarse_grain`, :func:`outline_mask`); cells outside it are open water. ``body``: a
+    label per particle, the discs of one label one union (a clump, :func:`orchestrator.coupling.bodies.Bodies.labels`).
     """
     if (initial_porosity is None) == (kappa is None):
         raise ValueError("give exactly one of initial_porosity (incipient mound) or kappa (later stages)")
@@ -261,7 +264,8 @@ def rebuild_porosity(
     if is_mound.shape != x.shape:
         raise ValueError(f"is_mound has shape {is_mound.shape}, expected {x.shape}")
     areas = grid.areas()
-    phi = coarse_grain(solid_fraction(grid, x, z, r), areas, window, outline_mask(grid, x, z, r))
+    solid = solid_fraction(grid, x, z, r) if body is None else union_cell_areas(grid, x, z, r, body) / areas
+    phi = coarse_grain(solid, areas, window, outline_mask(grid, x, z, r))
     mask = mound_mask(grid, x[is_mound], z[is_mound], r[is_mound])
     if kappa is None:
         kappa = calibration_factor(phi, areas, mask, initial_porosity)
@@ -276,14 +280,15 @@ def rebuild_porosity(
     )
 
 
-def case_porosity(case: Case, state: ParticleState, kappa: float | None) -> PorosityField:
+def case_porosity(case: Case, state: ParticleState, kappa: float | None,
+                  bodies: Bodies | None = None) -> PorosityField:
     """The porosity field of ``case``'s flume rebuilt from a particle state (its mound stones, flag
-    FLAG_MOUND), averaged over one D50; ``kappa`` None: calibrated so the mound's mean porosity is
-    ``mound.porosity`` (the incipient mound), else the incipient mound's kappa (every later stage)."""
+    FLAG_MOUND; ``bodies`` its clumps), averaged over one D50; ``kappa`` None: calibrated so the mound's mean
+    porosity is ``mound.porosity`` (the incipient mound), else the incipient mound's kappa (every later stage)."""
     assert case.mound is not None
     grid = FlumeGrid.from_flume(case.flume)
     return rebuild_porosity(
         grid, state.x[:, 0], state.x[:, 2], state.radius, state.flag == FLAG_MOUND,
         initial_porosity=case.mound.porosity if kappa is None else None, kappa=kappa,
-        window=averaging_window(grid, mound_d50(case.mound)),
+        window=averaging_window(grid, mound_d50(case.mound)), body=None if bodies is None else bodies.labels(),
     )

@@ -4,7 +4,8 @@ what the metrics (:mod:`orchestrator.post.postprocessing`) integrate.
 A profile is the mound stones' upper envelope z_top(x) on a regular x grid (see
 :func:`orchestrator.coupling.porosity.upper_envelope`), with the bed top z_b where no mound stone is, as a
 profiler with a round foot of diameter PROBE_DIAMETER * D_n50 records it (:func:`state_profile`); D_n50 is the
-nominal diameter of the mound stones (eq. M2 of the metrics, :func:`nominal_diameter`).
+nominal diameter of the mound stones (eq. M2 of the metrics, :func:`mound_dn50`), a clump counted as one stone
+(:func:`orchestrator.coupling.bodies.stones`). The outline is that of the spheres, a clump's as well.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 
 from orchestrator.case.geometry import Trapezoid
 from orchestrator.case.sections import Mound
+from orchestrator.coupling.bodies import Bodies, stones
 from orchestrator.coupling.forces import volume
 from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
 from orchestrator.coupling.porosity import upper_envelope
@@ -59,11 +61,18 @@ def mound_stones(state: ParticleState) -> ParticleState:
     return ParticleState(*(getattr(state, f.name)[keep] for f in fields(state) if f.name != "t"), t=state.t)
 
 
-def state_profile(state: ParticleState, trapezoid: Trapezoid, x_grid: np.ndarray) -> np.ndarray:
-    """The profile the metrics use: mound stones only, profiler foot PROBE_DIAMETER * D_n50."""
-    stones = mound_stones(state)
-    probe = PROBE_DIAMETER * nominal_diameter(stones.radius) / 2
-    return mound_profile(x_grid, stones.x, stones.radius, trapezoid.base, probe)
+def mound_dn50(state: ParticleState, bodies: Bodies | None = None) -> float:
+    """D_n50 (eq. M2) of the state's mound stones, each of its clumps ``bodies`` one stone."""
+    return nominal_diameter(mound_stones(stones(state, bodies)).radius)
+
+
+def state_profile(state: ParticleState, trapezoid: Trapezoid, x_grid: np.ndarray,
+                  bodies: Bodies | None = None) -> np.ndarray:
+    """The profile the metrics use: mound stones only (the spheres of its clumps ``bodies``), profiler foot
+    PROBE_DIAMETER * D_n50."""
+    spheres = mound_stones(state)
+    probe = PROBE_DIAMETER * mound_dn50(state, bodies) / 2
+    return mound_profile(x_grid, spheres.x, spheres.radius, trapezoid.base, probe)
 
 
 def profile_grid(mound: Mound) -> np.ndarray:

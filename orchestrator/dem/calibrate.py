@@ -54,10 +54,9 @@ from scipy.optimize import least_squares, minimize, minimize_scalar
 from orchestrator.case.config import Case, parse_case
 from orchestrator.coupling import forces
 from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
+from orchestrator.coupling.bodies import Bodies
 from orchestrator.coupling.cell_areas import solid_fraction, union_cell_areas
 from orchestrator.coupling.profile import mound_stones, nominal_diameter, state_profile
-from orchestrator.dem.bodies import Bodies
-from orchestrator.dem.job import FINAL_BODIES
 from orchestrator.dem.mound import build_mound, stone_radii
 from orchestrator.dem.placement import stone_rows
 from orchestrator.flow.mesh import FlumeGrid
@@ -199,7 +198,7 @@ def measure_pile(state: ParticleState, pile: Case, bodies: Bodies | None = None)
     stones = mound_stones(state)
     r_min, r_max = float(stones.radius.min()), float(stones.radius.max())
     x_grid = np.arange(stones.x[:, 0].min() - 2 * r_max, stones.x[:, 0].max() + 2 * r_max, r_min / 4)
-    h = state_profile(state, trapezoid, x_grid) - trapezoid.base
+    h = state_profile(state, trapezoid, x_grid, bodies) - trapezoid.base
     centre, _, off, on = triangle_fit(x_grid, h)
     height = float(h.max())
     core = FlumeGrid(np.array([centre - 0.5 * CORE_WIDTH * height, centre + 0.5 * CORE_WIDTH * height]),
@@ -227,9 +226,7 @@ def run_trial(case: Case, rolling_friction: float, friction_angle: float, folder
             update={"seed": pile.monte_carlo.seed + k})})
         # One placement: the pile is meant to slump from its 63 deg flanks (no design to come within).
         final, report = build_mound(seeded, folder / f"pile-{k + 1}", attempts=1)
-        clumps = final.with_name(FINAL_BODIES)
-        measured.append(measure_pile(ParticleState.load(final), seeded,
-                                     Bodies.load(clumps) if clumps.is_file() else None))
+        measured.append(measure_pile(ParticleState.load(final), seeded, Bodies.beside(final)))
         settled &= report.settled
     off, on, height, packing = np.mean(measured, axis=0)
     return Trial(rolling_friction, friction_angle, 0.5 * float(off + on), float(off), float(on), float(height),

@@ -19,9 +19,9 @@ from orchestrator.case.config import Case
 from orchestrator.coupling import forces, turbulence
 from orchestrator.coupling.particles import FLAG_FIXED, ParticleState
 from orchestrator.coupling.porosity import PorosityField, case_porosity
-from orchestrator.coupling.profile import mound_change, mound_stones, nominal_diameter, profile_grid, state_profile
-from orchestrator.dem.bodies import LONE, Bodies
-from orchestrator.dem.job import CHECKPOINT, FINAL_BODIES, PROGRESS_TAG, DemJob, MoundCheck, render
+from orchestrator.coupling.profile import mound_change, mound_dn50, profile_grid, state_profile
+from orchestrator.coupling.bodies import LONE, Bodies, bodies_path
+from orchestrator.dem.job import CHECKPOINT, PROGRESS_TAG, DemJob, MoundCheck, render
 from orchestrator.dem.liggghts import Liggghts
 from orchestrator.flow.kinematics import Kinematics
 from orchestrator.runtime.environment import SolverError
@@ -60,19 +60,19 @@ def _scatter(base: np.ndarray, rows: np.ndarray, values: np.ndarray) -> np.ndarr
 class _MoundWatch:
     """The child's side of a :class:`MoundCheck`: the mound's change since the reference, and whether it is too much."""
 
-    def __init__(self, check: MoundCheck) -> None:
-        self.check = check
+    def __init__(self, check: MoundCheck, bodies: Bodies | None) -> None:
+        self.check, self.bodies = check, bodies
         self.case = Case.model_validate_json(Path(check.case).read_text())
         assert self.case.mound is not None
         reference = ParticleState.load(Path(check.reference_state))
         self.x_grid = profile_grid(self.case.mound)
-        self.profile = lambda state: state_profile(state, self.case.mound.trapezoid, self.x_grid)
+        self.profile = lambda state: state_profile(state, self.case.mound.trapezoid, self.x_grid, bodies)
         self.profile0 = self.profile(reference)
-        self.dn50 = nominal_diameter(mound_stones(reference).radius)
+        self.dn50 = mound_dn50(reference, bodies)
         self.porosity0 = PorosityField.load(Path(check.reference_porosity)).porosity
 
     def change(self, state: ParticleState) -> dict[str, float]:
-        porosity = case_porosity(self.case, state, self.check.kappa).porosity
+        porosity = case_porosity(self.case, state, self.check.kappa, self.bodies).porosity
         return mound_change(self.porosity0, porosity, self.profile0, self.profile(state), self.dn50)
 
     def exceeded(self, change: dict[str, float], t: float) -> dict[str, float | str] | None:
@@ -217,7 +217,7 @@ class _Child:
 
     def clump_forces(self, step: int, fext: np.ndarray) -> None:
         """:meth:`update_forces` of a job with clumps (one rank): each clump forced as one body through its centre of
-        mass (:mod:`orchestrator.dem.bodies`), each mobile lone sphere as a sphere at its centre. With exposure
+        mass (:mod:`orchestrator.coupling.bodies`), each mobile lone sphere as a sphere at its centre. With exposure
         sampling a clump's exposure is that of its highest sphere's top under the pile's outline, over one D_n of
         the clump, and its flow is sampled ``reference_height`` D_n above that top as a sphere's is; its lift and
         near-bed turbulence act as far as it is exposed."""
@@ -324,7 +324,7 @@ class _Child:
         out_every = max(1, round(job.output_interval / (job.dt * n_c))) * n_c
         states_dir = self.folder / "states"
         states_dir.mkdir(exist_ok=True)
-        watch = _MoundWatch(job.check) if job.check is not None else None
+        watch = _MoundWatch(job.check, self.bodies) if job.check is not None else None
         if resume is None:
             frames: list[tuple[float, str]] = []
             series: dict[str, list] = {"t": [], "x": [], "v": []}
@@ -384,9 +384,10 @@ class _Child:
         loop, callback = self.run_seconds - loop0, self.lmp.callback_seconds - callback0
         self.lmp.command("write_restart final.restart")  # in the job folder, the child's working directory
         if self.root:
-            state.save(self.folder / "final.npz", **self.extra)
+            final = self.folder / "final.npz"
+            state.save(final, **self.extra)
             if self.bodies is not None:
-                self.bodies.save(self.folder / FINAL_BODIES)
+                self.bodies.save(bodies_path(final))
             np.savez_compressed(self.folder / "states.npz", **{k: np.array(v) for k, v in series.items()},
                                 id=state.id, radius=state.radius, flag=state.flag)
             summary = {"t_end": self.time, "steps": done, "wall_seconds": wall, "cpu_seconds": cpu,

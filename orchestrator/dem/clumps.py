@@ -10,13 +10,12 @@ order the stones are placed; its contact class is drawn per clump and shared by 
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from orchestrator.case.sections import Mound
 from orchestrator.coupling.particles import FLAG_FIXED, FLAG_MOUND, ParticleState
-from orchestrator.dem.bodies import LONE, Bodies, clump_bodies
+from orchestrator.coupling.bodies import LONE, Bodies, clump_bodies
 from orchestrator.physics import shapes
 
 SHAPE_KEY = 2
@@ -74,7 +73,3 @@ def trim_clumps(state: ParticleState, bodies: Bodies, mound: Mound,
                          state.type[keep], state.flag[keep], 0.0)
     return kept, bodies.subset(keep)
 
-
-def equivalent_radii(bodies: Bodies) -> np.ndarray:
-    """The radius of the sphere of each clump's volume: what the gradation's D_n50 (eq. M2) is measured on."""
-    return (3.0 * bodies.volume / (4.0 * math.pi)) ** (1.0 / 3.0)

@@ -41,7 +41,7 @@ from orchestrator.case.sections import Mound
 from orchestrator.case.shipped import shipped
 from orchestrator.coupling.forces import inertial_density
 from orchestrator.coupling.particles import FLAG_FIXED, ParticleState
-from orchestrator.dem.bodies import LONE, Bodies, rigid_infile
+from orchestrator.coupling.bodies import LONE, Bodies, bodies_path
 from orchestrator.dem.liggghts import SCREEN
 from orchestrator.dem.properties import pair_tables
 from orchestrator.physics.relations import sphere_mass
@@ -77,7 +77,7 @@ class Forcing(BaseModel):
     previous_time: float = 0.0
     join: float = 0.0
     turbulence_seed: int | None = None  # near-bed turbulence on surface stones (orchestrator.coupling.turbulence)
-    bodies: str | None = None  # the job's rigid clumps (orchestrator.dem.bodies), forced each as one body
+    bodies: str | None = None  # the job's rigid clumps (orchestrator.coupling.bodies), forced each as one body
 
 
 class MoundCheck(BaseModel):
@@ -99,9 +99,6 @@ class MoundCheck(BaseModel):
     profile_tolerance: float  # in D_n50
 
 
-INITIAL_BODIES, FINAL_BODIES = "initial_bodies.npz", "final_bodies.npz"
-"""A job's clumps (orchestrator.dem.bodies) as it starts (``forcing.bodies``) and as it ended, beside initial.npz and
-final.npz; a mound's are beside its final.npz."""
 CHECKPOINT = "checkpoint.npz"
 """The last checkpoint of a job: the LIGGGHTS restart it names (alternately checkpoint-0/1.restart, so a
 kill while one is written leaves the other) and the outputs up to it. Written atomically after its restart."""
@@ -177,7 +174,7 @@ or a line break) ever becomes part of a LIGGGHTS input line."""
 
 
 BODIES_INFILE = "bodies.txt"
-"""The clumps' masses, centres and inertia for ``fix rigid`` (:func:`orchestrator.dem.bodies.rigid_infile`)."""
+"""The clumps' masses, centres and inertia for ``fix rigid`` (:func:`rigid_infile`)."""
 
 
 def setup_input(domain: Domain, ntypes: int, restart: bool, clumps: bool = False) -> str:
@@ -212,6 +209,23 @@ def physics_input(domain: Domain, tables: dict[str, np.ndarray], state: Particle
                   rolling_model="rolling_friction epsd2" if rolling else "", limit_force="on", dt=repr(dt),
                   zlo=domain.zlo, xlo=domain.xlo, xhi=domain.xhi, mobile=f"id <> {nf + 1} {n}",
                   forcing=lines[forcing.mode], integrate=integrate, thermo=thermo)
+
+
+def rigid_infile(bodies: Bodies, density: float, x: np.ndarray) -> str:
+    """LIGGGHTS 3.8's ``fix rigid ... infile`` for the clumps with their atoms at ``x`` (N, 2): the count, then per
+    body (molecule ID = index + 1) ``ID mass xcm ycm zcm ixx iyy izz ixy ixz iyz`` at ``density``, the inertia turned
+    as the clump has turned since placed. LIGGGHTS takes the mass, centre and inertia from it instead of summing its
+    spheres (which counts their overlaps twice)."""
+    centre, turn = bodies.centres(x), bodies.turn(x)
+    lines = [str(bodies.count)]
+    for b in range(bodies.count):
+        c, s = math.cos(turn[b]), math.sin(turn[b])
+        rotation = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+        i = density * rotation @ bodies.inertia[b] @ rotation.T
+        values = [density * bodies.volume[b], centre[b, 0], 0.0, centre[b, 1], i[0, 0], i[1, 1], i[2, 2], i[0, 1],
+                  i[0, 2], i[1, 2]]
+        lines.append(f"{b + 1} " + " ".join(repr(float(v)) for v in values))
+    return "\n".join(lines) + "\n"
 
 
 def prepare_job(folder: Path, state: ParticleState, tables: dict[str, np.ndarray], domain: Domain, *, dt: float,
@@ -364,8 +378,8 @@ def run_dem_stage(case: Case, kinematics: Path | None, start: Path, run_dir: Pat
     check_timestep(case.dem_timestep, state, tables, case.mound.density)
     duration = case.stage_durations[stage] if duration is None else duration
     forcing = case_forcing(case, kinematics, join, stage)
-    if start.with_name(FINAL_BODIES).is_file():
-        forcing = forcing.model_copy(update={"bodies": str(start.with_name(FINAL_BODIES))})
+    if bodies_path(start).is_file():
+        forcing = forcing.model_copy(update={"bodies": str(bodies_path(start))})
     job = prepare_job(run_dir, state, tables, case_domain(case), dt=case.dem_timestep, duration=duration,
                       forcing=forcing,
                       coupling_interval=case.stages.coupling_interval,

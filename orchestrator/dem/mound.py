@@ -51,11 +51,11 @@ from orchestrator.case.config import Case
 from orchestrator.case.sections import Mound
 from orchestrator.coupling.forces import inertial_density, volume
 from orchestrator.coupling.particles import FLAG_FIXED, FLAG_MOUND, ParticleState
-from orchestrator.coupling.profile import crest_height, mound_stones, nominal_diameter, state_profile
+from orchestrator.coupling.bodies import LONE, Bodies, bodies_path
+from orchestrator.coupling.profile import crest_height, mound_dn50, mound_stones, state_profile
 from orchestrator.dem import clumps
-from orchestrator.dem.bodies import Bodies
 from orchestrator.dem.job import (
-    FINAL_BODIES, INITIAL_BODIES, DemResult, case_domain, case_forcing, case_tables, check_timestep, prepare_job,
+    DemResult, case_domain, case_forcing, case_tables, check_timestep, prepare_job,
     run_job,
 )
 from orchestrator.dem.placement import formwork, regular_bed, stone_rows
@@ -161,8 +161,8 @@ def slope_fit(x: np.ndarray, h: np.ndarray, band: tuple[float, float]) -> float:
     return 1.0 / abs(rise) if rise != 0 else math.inf
 
 
-def measure(state: ParticleState, mound: Mound) -> tuple[float, float, float]:
-    """(crest height above the bed top, offshore and onshore slope as cot) of the built mound.
+def measure(state: ParticleState, mound: Mound, bodies: Bodies | None = None) -> tuple[float, float, float]:
+    """(crest height above the bed top, offshore and onshore slope as cot) of the built mound (of clumps ``bodies``).
 
     What a profiler with a foot of one D_n50 records (:func:`orchestrator.coupling.profile.state_profile`,
     the metrics' profile): the outline of the stone tops, with the narrow dips between stones bridged.
@@ -184,7 +184,7 @@ def measure(state: ParticleState, mound: Mound) -> tuple[float, float, float]:
     # Wide enough to hold a slope that came out twice as flat as designed.
     margin = max(3 * float(radii.max()), trapezoid.height * max(trapezoid.offshore_slope, trapezoid.onshore_slope))
     x_grid = trapezoid.grid(spacing=float(radii.min()) / 4, margin=margin)
-    z = state_profile(state, trapezoid, x_grid)
+    z = state_profile(state, trapezoid, x_grid, bodies)
     h = z - trapezoid.base
     crest = crest_height(x_grid, z, trapezoid)
     band = (SLOPE_BAND[0] * crest, SLOPE_BAND[1] * crest)
@@ -270,8 +270,9 @@ def settle(case: Case, state: ParticleState, classes: dict[str, np.ndarray], fol
     forcing = case_forcing(case, None)
     if bodies is not None:
         folder.mkdir(parents=True, exist_ok=True)
-        bodies.save(folder / INITIAL_BODIES)
-        forcing = forcing.model_copy(update={"bodies": str(folder / INITIAL_BODIES), "sampling": "centre"})
+        clumps_file = bodies_path(folder / "initial.npz")
+        bodies.save(clumps_file)
+        forcing = forcing.model_copy(update={"bodies": str(clumps_file), "sampling": "centre"})
     stones = state.flag == FLAG_MOUND
     # The mass LIGGGHTS moves (added mass included), as in the child's kinetic energy.
     mean_mass = float(np.mean(inertial_density(forcing.rho_p, forcing.rho, forcing.c_m)
@@ -343,7 +344,7 @@ def _place(case: Case, folder: Path, attempt: int, show_progress: bool) -> tuple
     else:
         shaped = trim(dropped, mound, fixed_kept=mound.bed_count)
     # The outline as placed, before the formwork goes (the bed and the stones are what is measured).
-    placed_crest, placed_off, placed_on = measure(shaped, mound)
+    placed_crest, placed_off, placed_on = measure(shaped, mound, shaped_bodies)
     final = settle(case, shaped, classes, folder / "shaped", f"mound: settling without the formwork{which}",
                    show_progress, shaped_bodies)
     formwork_count = state.fixed_count - mound.bed_count
@@ -365,16 +366,23 @@ def share_mound(case: Case, source: Path, run_dir: Path, show_progress: bool = T
     What the paper did: one incipient mound for both variants. The geometry is the other variant's; the
     contacts, overlapping by what the other stiffnesses left, come to rest under these (a shift of the
     order of the overlaps, micrometres, far below a stone: the porosity rebuilt from it is the other
-    variant's to within that, so their first wave run may be shared too, orchestrator.pipeline.stages).
+    variant's to within that, so their first wave run may be shared too, orchestrator.pipeline.stages). A mound
+    of clumps keeps its clumps, each drawing one class.
     """
     wall0 = time.perf_counter()
-    built = ParticleState.load(source)
-    drawn = contact_classes(case.contact, case.monte_carlo, built.count)
+    built, bodies = ParticleState.load(source), Bodies.beside(source)
+    if bodies is None:
+        drawn = contact_classes(case.contact, case.monte_carlo, built.count)
+        klass = drawn.klass
+    else:
+        lone = bodies.body == LONE
+        drawn = contact_classes(case.contact, case.monte_carlo, int(lone.sum()) + bodies.count)
+        klass = np.where(lone, drawn.klass[np.cumsum(lone) - 1], drawn.klass[lone.sum() + np.maximum(bodies.body, 0)])
     classes = {"class_stiffness": drawn.class_stiffness, "class_friction_angle": drawn.class_friction_angle}
     state = replace(built, v=np.zeros_like(built.v), omega=np.zeros_like(built.omega),
-                    type=(drawn.klass + 1).astype(np.int32), t=0.0)
+                    type=(klass + 1).astype(np.int32), t=0.0)
     final = settle(case, state, classes, run_dir / "shaped", "mound: the shared mound under its own contacts",
-                   show_progress)
+                   show_progress, bodies)
     stones = int(np.count_nonzero(state.flag == FLAG_MOUND))
     report = _report(case, final, stones_placed=stones, stones_trimmed=0, formwork_particles=0, lost=0,
                      settle_seconds=time.perf_counter() - wall0, settled=True, placed_crest_height=math.nan,
@@ -390,15 +398,14 @@ def _report(case: Case, final: DemResult, *, lost: int, settled: bool, **counts:
     assert mound is not None
     built = ParticleState.load(final.final_state)
     start = ParticleState.load(final.folder / "initial.npz")
-    crest, off, on = measure(built, mound)
-    clumped = final.folder / FINAL_BODIES
-    stones = (clumps.equivalent_radii(Bodies.load(clumped)) if clumped.is_file() else mound_stones(built).radius)
+    bodies = Bodies.beside(final.final_state)
+    crest, off, on = measure(built, mound, bodies)
     report = MoundReport(crest_height=crest, target_height=mound.height, crest_error=crest - mound.height,
                          offshore_slope=off, onshore_slope=on, target_offshore_slope=mound.offshore_slope,
                          target_onshore_slope=mound.onshore_slope,
                          offshore_slope_error=off / mound.offshore_slope - 1,
                          onshore_slope_error=on / mound.onshore_slope - 1,
-                         dn50=nominal_diameter(stones), within_design=False,
+                         dn50=mound_dn50(built, bodies), within_design=False,
                          bed_particles=mound.bed_count, lost=lost + (start.count - built.count),
                          dt=case.dem_timestep_limit, largest_radius=max(g.radius for g in mound.gradation),
                          kinetic_energy=final.kinetic_energy, settled=settled and final.settled, attempts=1, **counts)

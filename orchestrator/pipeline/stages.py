@@ -58,10 +58,6 @@ def run_variant(run: RunFolder, variant: Variant, show_progress: bool = True,
     cluster (:mod:`orchestrator.pipeline.wave_tasks`).
     """
     case, layout = variant_case(run.case, variant), run.layout
-    if case.mound is not None and case.mound.shape == "clump":
-        raise ValueError("mound.shape = 'clump': the mound builder takes clumps, the wave stages not yet (their flow "
-                         "at a clump's exposure, its porosity and its damage are read per sphere); use mound.shape = "
-                         "'sphere' to run the stages")
     budget = budget or CoreBudget(case.resources.core_budget)
 
     # monte_carlo.shared_mound: the random variant takes the constant variant's incipient mound (under its

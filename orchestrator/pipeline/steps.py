@@ -19,6 +19,7 @@ from rich.console import Console
 
 from orchestrator.case.config import Case
 from orchestrator.coupling.particles import ParticleState
+from orchestrator.coupling.bodies import Bodies
 from orchestrator.coupling.porosity import case_porosity
 from orchestrator.dem.job import Join, MoundCheck, run_dem_stage
 from orchestrator.flow.case_writing import write_wave_case
@@ -98,7 +99,7 @@ class StageOutputs:
 
 def porosity_from_particles(case: Case, particles: Path, folder: Path, kappa: float | None) -> dict[str, float]:
     """Rebuild the per-cell porosity (orchestrator.coupling.porosity) from a particle state into ``folder``."""
-    field = case_porosity(case, ParticleState.load(particles), kappa)
+    field = case_porosity(case, ParticleState.load(particles), kappa, Bodies.beside(particles))
     field.save(folder / RunLayout.POROSITY)
     return {"mean_porosity": field.mean_porosity, "kappa": field.kappa}
 

@@ -37,7 +37,8 @@ from orchestrator.case.config import Case
 from orchestrator.case.storm import RunStage, plan, run_stage_case
 from orchestrator.coupling.particles import ParticleState
 from orchestrator.coupling.porosity import PorosityField, case_porosity
-from orchestrator.coupling.profile import mound_change, mound_stones, nominal_diameter, profile_grid, state_profile
+from orchestrator.coupling.bodies import Bodies
+from orchestrator.coupling.profile import mound_change, mound_dn50, profile_grid, state_profile
 from orchestrator.dem.job import Join
 from orchestrator.runtime.environment import Cancelled
 from orchestrator.runtime.runfolder import RunFolder, RunLayout, Variant
@@ -57,14 +58,14 @@ def porosity_step(case: Case, particles: Path, folder: Path, kappa: float, refer
     """A run stage's ``porosity`` step into ``folder``: the porosity rebuilt from ``particles``, its change against
     the mound the stage's waves ran over (the porosity ``reference``, the profile of ``reference_state``:
     :func:`orchestrator.coupling.profile.mound_change`) and whether the next waves run over it (``rebuilds``)."""
-    state, before = ParticleState.load(particles), ParticleState.load(reference_state)
-    field = case_porosity(case, state, kappa)
+    state, before, bodies = ParticleState.load(particles), ParticleState.load(reference_state), Bodies.beside(particles)
+    field = case_porosity(case, state, kappa, bodies)
     field.save(folder / RunLayout.POROSITY)
     assert case.mound is not None
     trapezoid, x_grid = case.mound.trapezoid, profile_grid(case.mound)
     change = mound_change(PorosityField.load(reference).porosity, field.porosity,
-                          state_profile(before, trapezoid, x_grid), state_profile(state, trapezoid, x_grid),
-                          nominal_diameter(mound_stones(before).radius))
+                          state_profile(before, trapezoid, x_grid, bodies), state_profile(state, trapezoid, x_grid, bodies),
+                          mound_dn50(before, bodies))
     return {"mean_porosity": field.mean_porosity, "kappa": field.kappa, "change": change, "rebuild": rebuilds(change)}
 
 

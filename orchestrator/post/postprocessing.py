@@ -48,6 +48,7 @@ import numpy as np
 
 from orchestrator.case.geometry import REGIONS, Trapezoid
 from orchestrator.case.sections import Waves
+from orchestrator.coupling.bodies import Bodies, stones
 from orchestrator.coupling.forces import volume
 from orchestrator.coupling.particles import ParticleState
 from orchestrator.coupling.profile import PROBE_DIAMETER, crest_height, mound_stones, nominal_diameter, state_profile
@@ -284,21 +285,23 @@ def stage_metrics(
     trapezoid: Trapezoid,
     x_grid: np.ndarray,
     mean_porosity: float,
+    bodies: Bodies | None = None,
 ) -> dict[str, float | None]:
-    """All deformation metrics of ``current`` against ``reference`` (the incipient mound: cumulative).
+    """All deformation metrics of ``current`` against ``reference`` (the incipient mound: cumulative); ``bodies``:
+    their clumps, each one stone (:func:`orchestrator.coupling.bodies.stones`) and the profile their spheres'.
 
     ``x_grid`` spacing should be well below the stones' radius (e.g. :meth:`Trapezoid.grid`).
 
     Lengths in m, areas in m^2 per metre width; dx is positive onshore, dz positive up (orchestrator.post.definitions);
     None where a metric has no value (a region without stones).
     """
-    ref, cur = mound_stones(reference), mound_stones(current)
+    ref, cur = mound_stones(stones(reference, bodies)), mound_stones(stones(current, bodies))
     if ref.count == 0:
         raise ValueError("the reference state has no mound particles (no flag FLAG_MOUND)")
     d = displacements(ref, cur)
     moved = ref.x + d
     dn50 = nominal_diameter(ref.radius)
-    z0, z1 = state_profile(reference, trapezoid, x_grid), state_profile(current, trapezoid, x_grid)
+    z0, z1 = state_profile(reference, trapezoid, x_grid, bodies), state_profile(current, trapezoid, x_grid, bodies)
     eroded, deposited = eroded_deposited(x_grid, z0, z1)
     h0, h1 = crest_height(x_grid, z0, trapezoid), crest_height(x_grid, z1, trapezoid)
     shift = centroid(moved, ref.radius) - centroid(ref.x, ref.radius)
@@ -380,15 +383,16 @@ def van_der_meer_submerged(crest_ratio: float, ns_star: float | np.ndarray) -> n
 
 
 def frames_damage(reference: ParticleState, frames: np.ndarray, ids: np.ndarray, trapezoid: Trapezoid,
-                  x_grid: np.ndarray) -> np.ndarray:
+                  x_grid: np.ndarray, bodies: Bodies | None = None) -> np.ndarray:
     """S (eq. M2) of every frame of a DEM run's ``states.npz`` (``frames`` the positions (nf, N, 3) of the particles
-    ``ids``) against the ``reference`` state: the damage as it develops through the run, not only at its end."""
+    ``ids``) against the ``reference`` state (of clumps ``bodies``): the damage as it develops through the run, not
+    only at its end."""
     rows = match_ids(reference.id, ids)
     damage = []
     for x in frames:
         state = ParticleState(reference.id, x[rows], reference.v, reference.omega, reference.radius, reference.type,
                               reference.flag)
-        damage.append(stage_metrics(reference, state, trapezoid, x_grid, math.nan)["damage_level"])
+        damage.append(stage_metrics(reference, state, trapezoid, x_grid, math.nan, bodies)["damage_level"])
     return np.array(damage, dtype=float)
 
 

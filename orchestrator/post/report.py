@@ -22,7 +22,8 @@ from orchestrator.case.sections import Waves
 from orchestrator.case.storm import RunStage, plan
 from orchestrator.coupling.particles import ParticleState
 from orchestrator.coupling.porosity import PorosityField
-from orchestrator.coupling.profile import nominal_diameter, profile_grid, mound_stones, state_profile
+from orchestrator.coupling.bodies import Bodies
+from orchestrator.coupling.profile import mound_dn50, profile_grid, state_profile
 from orchestrator.flow.kinematics import Kinematics
 from orchestrator.post import charts, pictures
 from orchestrator.post.page import (
@@ -84,6 +85,10 @@ class RunResults:
     def incipient(self, variant: str) -> ParticleState:
         return ParticleState.load(self.layout.incipient(variant))
 
+    def bodies(self, variant: str) -> Bodies | None:
+        """The clumps of the variant's mound, which hold for every later state of its particles (None: spheres)."""
+        return Bodies.beside(self.layout.incipient(variant))
+
     def mound_report(self, variant: str) -> dict:
         return json.loads((self.root / variant / "mound" / "mound_report.json").read_text())
 
@@ -108,7 +113,7 @@ class RunResults:
 
     @cached_property
     def dn50(self) -> float:
-        return nominal_diameter(mound_stones(self.incipient(self.variants[0])).radius)
+        return mound_dn50(self.incipient(self.variants[0]), self.bodies(self.variants[0]))
 
     def crest_ratio(self, variant: str) -> float:
         """h'_c / h of the built mound: its measured crest (mound_report.json) above the flume floor, over the
@@ -147,12 +152,12 @@ def run_metrics(results: RunResults) -> list[dict[str, object]]:
     trapezoid, x_grid = case.mound.trapezoid, profile_grid(case.mound)
     rows: list[dict[str, object]] = []
     for variant in results.variants:
-        reference = results.incipient(variant)
+        reference, bodies = results.incipient(variant), results.bodies(variant)
         previous, waves_total = reference, 0.0
         for stage in (0, *results.stages(variant)):
             state = reference if stage == 0 else results.final(variant, stage)
             mean_porosity = results.porosity(variant, stage).mean_porosity
-            metrics = stage_metrics(reference, state, trapezoid, x_grid, mean_porosity)
+            metrics = stage_metrics(reference, state, trapezoid, x_grid, mean_porosity, bodies)
             row: dict[str, object] = {"variant": variant, "stage": f"stage {stage}", **metrics,
                                       "crest_settlement_dn50": metrics["crest_settlement"] / metrics["dn50"]}
             if stage == 0:
@@ -161,7 +166,7 @@ def run_metrics(results: RunResults) -> list[dict[str, object]]:
                            damage_level_van_der_meer=None)
                 row.update({f"{k}_increment": None for k in INCREMENTS})
             else:
-                step = stage_metrics(previous, state, trapezoid, x_grid, mean_porosity)
+                step = stage_metrics(previous, state, trapezoid, x_grid, mean_porosity, bodies)
                 waves = state.t / results.waves_of(stage).mean_period
                 waves_total += waves
                 measured = stage_waves(results, variant, stage)
@@ -186,7 +191,8 @@ def damage_series(results: RunResults, rows: Sequence[Mapping[str, object]]) -> 
                 for r in rows if r["variant"] == variant}
         for stage in results.stages(variant):
             points += stage_series(reference, results.layout.frames(variant, stage), results.final(variant, stage),
-                                   trapezoid, x_grid, stage, ends[stage - 1], case.stage_waves(stage - 1).mean_period)
+                                   trapezoid, x_grid, stage, ends[stage - 1], case.stage_waves(stage - 1).mean_period,
+                                   results.bodies(variant))
         series[variant] = points
     return series
 
@@ -269,10 +275,11 @@ def run_pictures(results: RunResults, out: Path, kinds: Sequence[str] = PICTURE_
     shown: list[tuple[str, Path]] = []
     stage_list = results.stages(first)
     if "profiles" in kinds:
-        profiles = {"initial": state_profile(results.incipient(first), trapezoid, x_grid)}
+        profiles = {"initial": state_profile(results.incipient(first), trapezoid, x_grid, results.bodies(first))}
         for v in variants:
             for stage in results.stages(v):
-                profiles[f"stage {stage} {v}"] = state_profile(results.final(v, stage), trapezoid, x_grid)
+                profiles[f"stage {stage} {v}"] = state_profile(results.final(v, stage), trapezoid, x_grid,
+                                                               results.bodies(v))
         shown.append(("Mound profile, design and initial and after each stage (Fig. 4 and 6), and its change "
                       "dz(x) in D_n50", charts.profile_chart(out / "profiles.png", x_grid, profiles, trapezoid,
                                                              dn50=dn50)))
@@ -292,7 +299,8 @@ def run_pictures(results: RunResults, out: Path, kinds: Sequence[str] = PICTURE_
                     panels.append(pictures.SectionPanel(f"{v} coefficients, end of stage {stage}",
                                                         incipient, results.final(v, stage),
                                                         pictures.Surface.at(kin, float(kin.t[-1])),
-                                                        (x_grid, state_profile(incipient, trapezoid, x_grid))))
+                                                        (x_grid, state_profile(incipient, trapezoid, x_grid,
+                                                                               results.bodies(v)))))
             shown.append((f"Deformed section after stage {stage}, coloured by displacement in D_n50 on a log scale, "
                            f"incipient outline dashed (Fig. {3 if stage == 1 else 5})",
                           pictures.deformed_sections(out / f"sections-stage-{stage}.png", panels, dn50=dn50)))

@@ -15,7 +15,8 @@ import numpy as np
 
 from orchestrator.case.geometry import REGIONS, Trapezoid
 from orchestrator.coupling.particles import ParticleState
-from orchestrator.coupling.profile import mound_stones, nominal_diameter, state_profile
+from orchestrator.coupling.bodies import Bodies
+from orchestrator.coupling.profile import mound_dn50, state_profile
 from orchestrator.post.postprocessing import damage_level, eroded_deposited, segment_eroded_areas
 
 SERIES_FRAMES = 200
@@ -24,9 +25,9 @@ still shows, and each frame's profile costs a few milliseconds."""
 
 
 def profile_damage(z0: np.ndarray, state: ParticleState, trapezoid: Trapezoid, x_grid: np.ndarray,
-                   dn50: float) -> dict[str, float]:
-    """S of ``state``'s profile against the profile ``z0``, and S of each segment (REGIONS)."""
-    z1 = state_profile(state, trapezoid, x_grid)
+                   dn50: float, bodies: Bodies | None = None) -> dict[str, float]:
+    """S of ``state``'s profile (of clumps ``bodies``) against the profile ``z0``, and S of each segment (REGIONS)."""
+    z1 = state_profile(state, trapezoid, x_grid, bodies)
     out = {"damage_level": damage_level(eroded_deposited(x_grid, z0, z1)[0], dn50)}
     for region, area in segment_eroded_areas(x_grid, z0, z1, trapezoid).items():
         out[f"damage_level_{region}"] = damage_level(area, dn50)
@@ -34,11 +35,13 @@ def profile_damage(z0: np.ndarray, state: ParticleState, trapezoid: Trapezoid, x
 
 
 def stage_series(reference: ParticleState, frames: Path, final: ParticleState, trapezoid: Trapezoid,
-                 x_grid: np.ndarray, stage: int, waves_before: float, mean_period: float) -> list[dict[str, float]]:
+                 x_grid: np.ndarray, stage: int, waves_before: float, mean_period: float,
+                 bodies: Bodies | None = None) -> list[dict[str, float]]:
     """One point per output frame of a stage's DEM (``frames``: its states.npz; at most SERIES_FRAMES), and its
-    final state where that comes after the last frame: stage, DEM time t (s), waves (cumulative) and S."""
-    z0 = state_profile(reference, trapezoid, x_grid)
-    dn50 = nominal_diameter(mound_stones(reference).radius)
+    final state where that comes after the last frame: stage, DEM time t (s), waves (cumulative) and S; ``bodies``:
+    the particles' clumps."""
+    z0 = state_profile(reference, trapezoid, x_grid, bodies)
+    dn50 = mound_dn50(reference, bodies)
     with np.load(frames) as data:
         t, x, ids, radius, flag = data["t"], data["x"], data["id"], data["radius"], data["flag"]
     picked = np.unique(np.linspace(0, t.size - 1, min(t.size, SERIES_FRAMES)).round().astype(int))
@@ -48,7 +51,7 @@ def stage_series(reference: ParticleState, frames: Path, final: ParticleState, t
     if not t.size or final.t > t[-1] + 1e-9:
         states.append((final.t, final))
     return [{"stage": stage, "t": time, "waves": waves_before + time / mean_period,
-             **profile_damage(z0, state, trapezoid, x_grid, dn50)} for time, state in states]
+             **profile_damage(z0, state, trapezoid, x_grid, dn50, bodies)} for time, state in states]
 
 
 SERIES_KEYS = ("stage", "t", "waves", "damage_level", *(f"damage_level_{r}" for r in REGIONS))

@@ -1,5 +1,5 @@
 """Clumps in LIGGGHTS against closed forms: rigid clumps of overlapping spheres (``fix rigid``) forced as one body each
-(:mod:`orchestrator.dem.bodies`).
+(:mod:`orchestrator.coupling.bodies`).
 
 clump-settling  a clump of the table's ``tapered`` shape, turned off its axes, released at rest in still water: its
                 centre's terminal velocity against the balance of its buoyant weight and its drag on the area it
@@ -25,7 +25,7 @@ from orchestrator.case.sections import Morison
 from orchestrator.coupling import forces
 from orchestrator.coupling.particles import FLAG_FIXED, FLAG_MOUND, ParticleState
 from orchestrator.physics import shapes
-from orchestrator.dem.bodies import Bodies, clump_bodies
+from orchestrator.coupling.bodies import Bodies, clump_bodies
 from orchestrator.dem.job import Forcing, prepare_job, run_job
 from orchestrator.physics.relations import GRAVITY
 from orchestrator.verify import Figure, verification

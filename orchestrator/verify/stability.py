@@ -47,7 +47,8 @@ from orchestrator.case.limits import CELLS_PER_WAVE_HEIGHT
 from orchestrator.case.storm import RunStage, plan, run_stage_case
 from orchestrator.coupling.particles import ParticleState
 from orchestrator.coupling.porosity import PorosityField
-from orchestrator.coupling.profile import mound_stones, nominal_diameter, profile_grid
+from orchestrator.coupling.bodies import Bodies
+from orchestrator.coupling.profile import mound_dn50, profile_grid
 from orchestrator.dem.job import Join
 from orchestrator.dem.mound import build_mound
 from orchestrator.flow.kinematics import Kinematics
@@ -205,8 +206,10 @@ def _seed_stage(run: RunFolder, case: Case, seed: int, stage: RunStage, waves: P
         duration=stage.duration, join=join)), resumable=True)
 
 
-def damage_series(run: RunFolder, case: Case, seed: int, reference: ParticleState) -> tuple[np.ndarray, np.ndarray]:
-    """(N, S): the damage of a seed's mound at every DEM frame of its storm, N in waves of T_m02."""
+def damage_series(run: RunFolder, case: Case, seed: int, reference: ParticleState,
+                  bodies: Bodies | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(N, S): the damage of a seed's mound (of clumps ``bodies``) at every DEM frame of its storm, N in waves of
+    T_m02."""
     assert case.mound is not None
     trapezoid, x_grid = case.mound.trapezoid, profile_grid(case.mound)
     waves, damage, elapsed = [], [], 0.0
@@ -216,7 +219,7 @@ def damage_series(run: RunFolder, case: Case, seed: int, reference: ParticleStat
         # a realisation's first frame is the previous one's last
         first = 1 if stage.number > 1 else 0
         waves.append((elapsed + t[first:] - t[0]) / case.waves.mean_period)
-        damage.append(frames_damage(reference, x[first:], ids, trapezoid, x_grid))
+        damage.append(frames_damage(reference, x[first:], ids, trapezoid, x_grid, bodies))
         elapsed += t[-1] - t[0]
     return np.concatenate(waves), np.concatenate(damage)
 
@@ -261,17 +264,19 @@ def point_result(workdir: Path, mounds: RunFolder, base: Case, point: Point, run
     crests = [(first.mound.bed_top + json.loads((mounds.path(mound_name(point.crest, seed)) / "mound_report.json")
                                                  .read_text())["crest_height"]) / first.flume.depth for seed in SEEDS]
     crest = float(np.mean(crests))
-    dn50 = nominal_diameter(mound_stones(ParticleState.load(incipient(mounds, point.crest, SEEDS[0]))).radius)
+    built = incipient(mounds, point.crest, SEEDS[0])
+    dn50 = mound_dn50(ParticleState.load(built), Bodies.beside(built))
     loading = stability_numbers(h_i, first.waves.period, first.mound.density, first.fluid.density, dn50)
     counts, series, segments = [], {}, []
     for seed in SEEDS:
         reference = ParticleState.load(incipient(mounds, point.crest, seed))
-        waves, damage = damage_series(run, cases[seed], seed, reference)
+        bodies = Bodies.beside(incipient(mounds, point.crest, seed))
+        waves, damage = damage_series(run, cases[seed], seed, reference, bodies)
         series[seed] = (waves, damage)
         counts.append(at_counts(waves, damage, COUNTS))
         final = ParticleState.load(run.path(f"seed-{seed}/stage-{stages[-1].number}/dem") / RunLayout.PARTICLES)
         metrics = stage_metrics(reference, final, cases[seed].mound.trapezoid, profile_grid(cases[seed].mound),
-                                float("nan"))
+                                float("nan"), bodies)
         segments.append({s: metrics[f"damage_level_{s}"] or 0.0 for s in VIDAL})
     mean = np.mean(counts, axis=0)
     coefficient, exponent = damage_growth(np.array(COUNTS, dtype=float), mean)

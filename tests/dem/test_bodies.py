@@ -1,5 +1,6 @@
-"""Rigid clumps of a DEM job (orchestrator.dem.bodies): the weights that carry a clump's force through its centre of
-mass, its centre, velocity and turn read from its atoms, its area table, LIGGGHTS' infile, and what is refused."""
+"""Rigid clumps of a DEM job (orchestrator.coupling.bodies, orchestrator.dem.job): the weights that carry a clump's
+force through its centre of mass, its centre, velocity and turn read from its atoms, its area table, LIGGGHTS'
+infile, and what is refused."""
 
 from __future__ import annotations
 
@@ -8,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
+from orchestrator.coupling.bodies import LONE, Bodies, centre_weights, clump_bodies
+from orchestrator.dem.job import Forcing, prepare_job, rigid_infile, run_job
 from orchestrator.physics import shapes
-from orchestrator.dem.bodies import LONE, Bodies, centre_weights, clump_bodies, rigid_infile
-from orchestrator.dem.job import Forcing, prepare_job, run_job
 from orchestrator.verify.dem import DOMAIN, _tables
 from orchestrator.verify.clump_dem import clump_state, shaped
 

@@ -12,7 +12,7 @@ from orchestrator.coupling import forces
 from orchestrator.coupling.particles import FLAG_FIXED, FLAG_MOUND, ParticleState
 from orchestrator.coupling.profile import nominal_diameter
 from orchestrator.dem import calibrate as cal
-from orchestrator.dem.bodies import LONE, Bodies
+from orchestrator.coupling.bodies import LONE, Bodies
 from orchestrator.dem.mound import stone_radii
 from orchestrator.dem.placement import stone_rows
 from tests.case.test_config import write_case
@@ -78,8 +78,10 @@ def test_a_pile_of_clumps_counts_their_overlaps_once():
                           single.type[rows], single.flag[rows])
     stones = (n - fixed) // 2
     body = np.r_[np.full(fixed, LONE), np.repeat(np.arange(stones), 2)]
-    bodies = Bodies(body, np.zeros(n), np.zeros(stones), np.zeros((stones, 2)), np.zeros((stones, 3, 3)),
-                    np.zeros((stones, 1)), np.zeros((stones, 2), dtype=int), np.zeros(stones))
+    # each clump of the volume of its sphere, at its centre: the same stones, so the same D_n50 and profile
+    weights = np.r_[np.zeros(fixed), np.full(n - fixed, 0.5)]
+    bodies = Bodies(body, weights, 4 / 3 * np.pi * single.radius[fixed:] ** 3, single.x[fixed:, ::2],
+                    np.zeros((stones, 3, 3)), np.zeros((stones, 1)), np.zeros((stones, 2), dtype=int), np.zeros(stones))
     expected = cal.measure_pile(single, pile)[3]
     assert cal.measure_pile(twins, pile, bodies)[3] == pytest.approx(expected, rel=1e-9)
     assert cal.measure_pile(twins, pile)[3] == pytest.approx(2 * expected, rel=1e-9)

@@ -9,8 +9,7 @@ import pytest
 from orchestrator.case.config import CaseError, parse_case
 from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
 from orchestrator.dem import clumps
-from orchestrator.dem.bodies import LONE, Bodies
-from orchestrator.dem.job import FINAL_BODIES
+from orchestrator.coupling.bodies import LONE, Bodies
 from orchestrator.dem.mound import SLOPE_TOLERANCE, build_mound, initial_clumps
 from orchestrator.physics import shapes
 from tests.dem.test_mound import small_case
@@ -74,7 +73,7 @@ def test_a_mound_of_clumps_builds_to_its_design(tmp_path):
     final, report = build_mound(case, tmp_path / "mound", show_progress=False)
     assert report.within_design and report.lost == 0, report.design_misses()
     assert abs(report.offshore_slope_error) <= SLOPE_TOLERANCE and abs(report.onshore_slope_error) <= SLOPE_TOLERANCE
-    built, bodies = ParticleState.load(final), Bodies.load(final.with_name(FINAL_BODIES))
+    built, bodies = ParticleState.load(final), Bodies.beside(final)
     assert bodies.count == report.stones_placed - report.stones_trimmed
     # D_n50 of the clumps is that of the spheres the gradation names
     assert report.dn50 == pytest.approx(shapes.NOMINAL_PER_RADIUS * 0.012, rel=0.05)
@@ -103,8 +102,8 @@ def test_a_wave_stage_moves_a_mound_of_clumps_and_a_second_continues_it(tmp_path
     first = run_dem_stage(case, kin, final, tmp_path / "first", duration=0.3, show_progress=False)
     second = run_dem_stage(case, kin, first.final_state, tmp_path / "second", duration=0.3, t_start=first.t_end,
                            show_progress=False)
-    bodies = Bodies.load(final.with_name(FINAL_BODIES))
-    assert Bodies.load(second.final_state.with_name(FINAL_BODIES)).count == bodies.count
+    bodies = Bodies.beside(final)
+    assert Bodies.beside(second.final_state).count == bodies.count
     built, end = ParticleState.load(final), ParticleState.load(second.final_state)
     assert np.abs(end.x - built.x).max() > 1e-3
     for b in range(bodies.count):

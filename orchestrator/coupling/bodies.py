@@ -1,8 +1,10 @@
-"""Rigid clumps in a DEM job: what LIGGGHTS' ``fix rigid`` and the force callback need of each clump (pure numpy).
+"""Rigid clumps among the particles: what the DEM's ``fix rigid``, the force callback, the porosity rebuild and the
+metrics need of each clump (pure numpy).
 
 A clump's atoms (its spheres) share a molecule ID; ``fix rigid molecule`` moves them as one body whose mass, centre
-and inertia it reads from an infile (:func:`rigid_infile`), those of the union of the spheres, overlaps counted
-once (:func:`orchestrator.physics.shapes.rigid_body`). LIGGGHTS sums the atoms' forces and torques into the body's.
+and inertia it reads from an infile (:func:`orchestrator.dem.job.rigid_infile`), those of the union of the spheres,
+overlaps counted once (:func:`orchestrator.physics.shapes.rigid_body`). LIGGGHTS sums the atoms' forces and torques
+into the body's.
 
 The water acts on a clump as a whole (eq. 7-9 on the clump, not on its spheres): drag and lift on the area the clump
 projects normal to the flow relative to it, inertia and buoyant weight on its volume
@@ -12,7 +14,10 @@ and turns nothing; the same weights give the centre's position and velocity from
 is affine in position). The projected area is tabulated once per clump over AREA_ANGLES directions in its own
 frame, the frame's turn since it was placed followed from the line through two of its atoms. A :class:`Bodies` is
 the clumps as placed and holds for every later state of the same atoms: LIGGGHTS' infile is written for the state a
-job starts from (:func:`rigid_infile`).
+job starts from. A state file's clumps are beside it (:func:`bodies_path`).
+
+The metrics count a clump as one stone (:func:`stones`): at its centre of mass, of the radius of the sphere of its
+volume, so that D_n50 = (M50 / rho_s)^(1/3) and a stone's displacement mean the clump's.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.coupling.particles import ParticleState
 from orchestrator.physics import shapes
 from orchestrator.runtime.npz import save_npz
 
@@ -55,6 +61,21 @@ class Bodies:
     def load(cls, path: Path) -> Bodies:
         with np.load(path) as data:
             return cls(**{k: data[k] for k in cls.__dataclass_fields__})
+
+    @classmethod
+    def beside(cls, state: Path) -> Bodies | None:
+        """The clumps of the state file ``state`` (:func:`bodies_path`); None where its particles are all spheres."""
+        path = bodies_path(state)
+        return cls.load(path) if path.is_file() else None
+
+    @property
+    def radius(self) -> np.ndarray:
+        """(B,) the radius of the sphere of each clump's volume: what D_n50 (eq. M2) and the metrics take."""
+        return (3.0 * self.volume / (4.0 * math.pi)) ** (1.0 / 3.0)
+
+    def labels(self) -> np.ndarray:
+        """(N,) one label per body: the clump's index for its atoms, one of its own for every lone sphere."""
+        return np.where(self.body != LONE, self.body, self.count + np.arange(self.body.size))
 
     def state(self, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(centre (B, 2), velocity (B, 2), turn (B,) since placed) of the clumps from their atoms' x and v ((N, 2),
@@ -150,18 +171,30 @@ def clump_bodies(clumps: list[tuple[np.ndarray, np.ndarray]], lone: int = 0,
     return found, np.array(atoms).reshape(-1, 2), np.array(radii)
 
 
-def rigid_infile(bodies: Bodies, density: float, x: np.ndarray) -> str:
-    """LIGGGHTS 3.8's ``fix rigid ... infile`` for the clumps with their atoms at ``x`` (N, 2): the count, then per
-    body (molecule ID = index + 1) ``ID mass xcm ycm zcm ixx iyy izz ixy ixz iyz`` at ``density``, the inertia turned
-    as the clump has turned since placed. LIGGGHTS takes the mass, centre and inertia from it instead of summing its
-    spheres (which counts their overlaps twice)."""
-    centre, turn = bodies.centres(x), bodies.turn(x)
-    lines = [str(bodies.count)]
-    for b in range(bodies.count):
-        c, s = math.cos(turn[b]), math.sin(turn[b])
-        rotation = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
-        i = density * rotation @ bodies.inertia[b] @ rotation.T
-        values = [density * bodies.volume[b], centre[b, 0], 0.0, centre[b, 1], i[0, 0], i[1, 1], i[2, 2], i[0, 1],
-                  i[0, 2], i[1, 2]]
-        lines.append(f"{b + 1} " + " ".join(repr(float(v)) for v in values))
-    return "\n".join(lines) + "\n"
+def bodies_path(state: Path) -> Path:
+    """Where the clumps of the state file ``state`` (``<name>.npz``) are kept: ``<name>_bodies.npz`` beside it."""
+    return state.with_name(f"{state.stem}_bodies.npz")
+
+
+def stones(state: ParticleState, bodies: Bodies | None) -> ParticleState:
+    """The particles as stones: each clump one stone at its centre of mass (y 0), moving with it, of the radius of
+    its volume (:attr:`Bodies.radius`), with its first atom's id, type and flag; lone spheres as they are (all of
+    them without ``bodies``). Rows in id order."""
+    if bodies is None:
+        return state
+    if bodies.body.size != state.count:
+        raise ValueError(f"the clumps hold {bodies.body.size} atoms, the particle state {state.count}")
+    lone = np.flatnonzero(bodies.body == LONE)
+    first = np.full(bodies.count, state.count)
+    np.minimum.at(first, bodies.body[bodies.body != LONE], np.flatnonzero(bodies.body != LONE))
+    rows = np.concatenate([lone, first])
+    order = np.argsort(state.id[rows], kind="stable")
+
+    def planar(values: np.ndarray) -> np.ndarray:
+        return np.column_stack([values[:, 0], np.zeros(len(values)), values[:, 1]])
+
+    x = np.vstack([state.x[lone], planar(bodies.centres(state.x[:, ::2]))])
+    v = np.vstack([state.v[lone], planar(bodies.centres(state.v[:, ::2]))])
+    radius = np.concatenate([state.radius[lone], bodies.radius])
+    return ParticleState(state.id[rows][order], x[order], v[order], state.omega[rows][order], radius[order],
+                         state.type[rows][order], state.flag[rows][order], state.t)
