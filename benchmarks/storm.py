@@ -12,6 +12,10 @@ Once the mound has settled the cost per wave is steady (the same particles, cont
 every period), so 1000 waves take 1000 / WAVES times the measured wall time: the figure is that linear
 scaling, said in the output. Start-up of the DEM child (about a second) is left out, the mound build
 is timed apart. Last line: ``minutes_per_1000_waves: X`` (aim <= 60).
+
+``--shape clump`` builds and runs the same storm on the mound as rigid clumps (``mound.shape = "clump"``, one LIGGGHTS
+rank, as a job with clumps runs) right after the spheres, the spheres' figure measured in the same run beside it;
+the last line is then the clumps' (aim <= 3x the spheres').
 """
 
 from __future__ import annotations
@@ -35,8 +39,9 @@ WAVES = 50
 STORM = 1000
 
 
-def storm_case(ranks: int | None = None) -> Case:
+def storm_case(ranks: int | None = None, shape: str = "sphere") -> Case:
     case = load_case(shipped("cases") / "kim2008" / "case.toml")
+    case = case.model_copy(update={"mound": case.mound.model_copy(update={"shape": shape})})
     stages = case.stages.model_copy(update={"duration": None, "number_of_waves": float(WAVES), "count": 1,
                                             "output_interval": case.waves.period, "restart_interval": 10})
     contact = case.contact.model_copy(update={"timestep": "auto"})
@@ -44,34 +49,45 @@ def storm_case(ranks: int | None = None) -> Case:
     return case.model_copy(update={"stages": stages, "contact": contact, "resources": resources})
 
 
+def storm(case: Case, root: Path, kinematics: Path | None) -> float:
+    """Build the mound, run its storm, print what it cost; returns the minutes per STORM waves."""
+    period = case.waves.period
+    wall0 = time.perf_counter()
+    start, report = build_mound(case, root / "mound")
+    build = time.perf_counter() - wall0
+    # Airy orbital speed at the surface, pi H / T, on the record's grid
+    record = kinematics or wave_field(root / "waves.npz", case.flume.length, case.flume.depth,
+                                      amplitude=math.pi * case.waves.height / period)
+    result = run_dem_stage(case, record, start, root / "storm", show_progress=sys.stdout.isatty())
+    waves = result.steps * case.dem_timestep / period
+    per_wave = result.wall_seconds / waves
+    shape = case.mound.shape
+    print(f"{shape}s: mound built and settled in {build:.0f} s ({report.stones_placed} stones placed, lost "
+          f"{report.lost})")
+    print(f"{shape}s: {waves:.1f} waves of T = {period} s after settling: {result.steps} steps of "
+          f"{case.dem_timestep:.3g} s on {case.resources.liggghts_ranks} LIGGGHTS ranks, {result.wall_seconds:.1f} s "
+          f"wall, {result.particle_steps_per_second:.3g} particle-steps/s, "
+          f"record {'from ' + str(kinematics) if kinematics else 'linear (Airy), synthetic'}")
+    print(f"{shape}s: scaled linearly from {waves:.1f} to {STORM} waves: {per_wave:.2f} s per wave; from the CPU "
+          f"time of LIGGGHTS rank 0 ({result.cpu_seconds:.1f} s: its own work, not its waits for a core or the other "
+          f"rank): {result.cpu_seconds / waves * STORM / 60:.1f} min per {STORM} waves")
+    return per_wave * STORM / 60
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kinematics", type=Path, help="kinematics.npz of a real kim2008 wave run")
-    parser.add_argument("--ranks", type=int, help="LIGGGHTS ranks (default: the case's, 1)")
+    parser.add_argument("--ranks", type=int, help="LIGGGHTS ranks of the spheres (default: the case's, 1)")
+    parser.add_argument("--shape", choices=("sphere", "clump"), default="sphere",
+                        help="clump: the clumps' storm beside the spheres'")
     args = parser.parse_args()
-    case = storm_case(args.ranks)
-    period = case.waves.period
     with tempfile.TemporaryDirectory(prefix="vofdem-storm-") as tmp:
-        root = Path(tmp)
-        wall0 = time.perf_counter()
-        start, report = build_mound(case, root / "mound")
-        build = time.perf_counter() - wall0
-        # Airy orbital speed at the surface, pi H / T, on the record's grid
-        kinematics = args.kinematics or wave_field(root / "waves.npz", case.flume.length, case.flume.depth,
-                                                   amplitude=math.pi * case.waves.height / period)
-        result = run_dem_stage(case, kinematics, start, root / "storm", show_progress=sys.stdout.isatty())
-    waves = result.steps * case.dem_timestep / period
-    per_wave = result.wall_seconds / waves
-    print(f"mound built and settled in {build:.0f} s ({report.stones_placed} stones, {case.mound.particle_count} "
-          f"particles with the bed, lost {report.lost})")
-    print(f"{waves:.1f} waves of T = {period} s after settling: {result.steps} steps of {case.dem_timestep:.3g} s "
-          f"on {case.resources.liggghts_ranks} LIGGGHTS ranks, {result.wall_seconds:.1f} s wall, "
-          f"{result.particle_steps_per_second:.3g} particle-steps/s, "
-          f"record {'from ' + str(args.kinematics) if args.kinematics else 'linear (Airy), synthetic'}")
-    print(f"scaled linearly from {waves:.1f} to {STORM} waves: {per_wave:.2f} s per wave; from the CPU time of "
-          f"LIGGGHTS rank 0 ({result.cpu_seconds:.1f} s: its own work, not its waits for a core or the other rank): "
-          f"{result.cpu_seconds / waves * STORM / 60:.1f} min per {STORM} waves")
-    print(f"minutes_per_1000_waves: {per_wave * STORM / 60:.1f}")
+        spheres = storm(storm_case(args.ranks), Path(tmp) / "spheres", args.kinematics)
+        if args.shape == "clump":
+            clumps = storm(storm_case(1, "clump"), Path(tmp) / "clumps", args.kinematics)
+            print(f"clumps {clumps:.1f} min against spheres {spheres:.1f} min per {STORM} waves: "
+                  f"{clumps / spheres:.2f}x (aim <= 3x)")
+    print(f"minutes_per_1000_waves: {(clumps if args.shape == 'clump' else spheres):.1f}")
 
 
 if __name__ == "__main__":

@@ -89,6 +89,13 @@ class Bodies:
         np.add.at(out, self.body[member], self.weights[member, None] * x[member])
         return out
 
+    def stone_centres(self, x: np.ndarray) -> np.ndarray:
+        """(N, 2) the centre of each atom's stone: its clump's centre of mass, or its own for a lone sphere."""
+        out = np.array(x, dtype=float)
+        member = self.body != LONE
+        out[member] = self.centres(x)[self.body[member]]
+        return out
+
     def turn(self, x: np.ndarray) -> np.ndarray:
         """Each clump's rotation about y since placed (rad, x towards z positive)."""
         now = x[self.axis[:, 1]] - x[self.axis[:, 0]]

@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from orchestrator.case.sections import Mound
-from orchestrator.coupling.particles import FLAG_FIXED, FLAG_MOUND, ParticleState
-from orchestrator.coupling.bodies import LONE, Bodies, clump_bodies
+from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
+from orchestrator.coupling.bodies import Bodies, clump_bodies
 from orchestrator.physics import shapes
 
 SHAPE_KEY = 2
@@ -55,21 +54,3 @@ def clump_state(fixed: ParticleState, clumps: list[Clump], at: np.ndarray,
                           np.r_[fixed.radius, radius], np.r_[fixed.type, per_atom + 1].astype(np.int32),
                           np.r_[fixed.flag, np.full(radius.size, FLAG_MOUND)])
     return state, bodies
-
-
-def trim_clumps(state: ParticleState, bodies: Bodies, mound: Mound,
-                fixed_kept: int | None = None) -> tuple[ParticleState, Bodies]:
-    """The state without the clumps whose centre of mass lies above the design surface (whole clumps), ids
-    renumbered, at rest, and the bodies of those kept; ``fixed_kept`` as :func:`orchestrator.dem.mound.trim`."""
-    trapezoid = mound.trapezoid
-    centre = bodies.centres(state.x[:, ::2])
-    above = centre[:, 1] - trapezoid.base > trapezoid.surface(centre[:, 0])
-    member = bodies.body != LONE
-    keep = ~member | ~above[np.where(member, bodies.body, 0)]
-    if fixed_kept is not None:
-        keep &= (state.flag != FLAG_FIXED) | (np.arange(state.count) < fixed_kept)
-    n = int(np.count_nonzero(keep))
-    kept = ParticleState(np.arange(1, n + 1), state.x[keep], np.zeros((n, 3)), np.zeros((n, 3)), state.radius[keep],
-                         state.type[keep], state.flag[keep], 0.0)
-    return kept, bodies.subset(keep)
-

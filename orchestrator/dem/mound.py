@@ -242,20 +242,23 @@ def _placed(case: Case, spheres: np.ndarray, radii: np.ndarray, r_min: float) ->
     return state, {"class_stiffness": classes.class_stiffness, "class_friction_angle": classes.class_friction_angle}
 
 
-def trim(state: ParticleState, mound: Mound, fixed_kept: int | None = None) -> ParticleState:
-    """The state without the stones whose centre lies above the design surface; ids renumbered, at rest.
+def trim(state: ParticleState, mound: Mound, fixed_kept: int | None = None,
+         bodies: Bodies | None = None) -> tuple[ParticleState, Bodies | None]:
+    """The state without the stones whose centre (a clump's of ``bodies``: its centre of mass, the clump going whole)
+    lies above the design surface; ids renumbered, at rest; and the bodies of the clumps kept.
 
     ``fixed_kept``: keep only the first that many fixed particles (the bed: the formwork goes).
     """
     trapezoid = mound.trapezoid
-    stone = state.flag == FLAG_MOUND
-    above = stone & (state.x[:, 2] - trapezoid.base > trapezoid.surface(state.x[:, 0]))
+    centre = state.x[:, ::2] if bodies is None else bodies.stone_centres(state.x[:, ::2])
+    above = (state.flag == FLAG_MOUND) & (centre[:, 1] - trapezoid.base > trapezoid.surface(centre[:, 0]))
     keep = ~above
     if fixed_kept is not None:
         keep &= (state.flag != FLAG_FIXED) | (np.arange(state.count) < fixed_kept)
     n = int(np.count_nonzero(keep))
-    return ParticleState(np.arange(1, n + 1), state.x[keep], np.zeros((n, 3)), np.zeros((n, 3)), state.radius[keep],
+    kept = ParticleState(np.arange(1, n + 1), state.x[keep], np.zeros((n, 3)), np.zeros((n, 3)), state.radius[keep],
                          state.type[keep], state.flag[keep], 0.0)
+    return kept, None if bodies is None else bodies.subset(keep)
 
 
 def settle(case: Case, state: ParticleState, classes: dict[str, np.ndarray], folder: Path, label: str,
@@ -326,7 +329,7 @@ def _place(case: Case, folder: Path, attempt: int, show_progress: bool) -> tuple
     mound = case.mound
     assert mound is not None
     wall0 = time.perf_counter()
-    bodies = shaped_bodies = None
+    bodies = None
     if mound.shape == "clump":
         state, classes, bodies = initial_clumps(case, attempt)
     else:
@@ -339,10 +342,7 @@ def _place(case: Case, folder: Path, attempt: int, show_progress: bool) -> tuple
     drop = settle(placing, state, smooth, folder / "drop", f"mound: free fall into the formwork{which}", show_progress,
                   bodies)
     dropped = ParticleState.load(drop.final_state)
-    if bodies is not None:
-        shaped, shaped_bodies = clumps.trim_clumps(dropped, bodies, mound, fixed_kept=mound.bed_count)
-    else:
-        shaped = trim(dropped, mound, fixed_kept=mound.bed_count)
+    shaped, shaped_bodies = trim(dropped, mound, mound.bed_count, bodies)
     # The outline as placed, before the formwork goes (the bed and the stones are what is measured).
     placed_crest, placed_off, placed_on = measure(shaped, mound, shaped_bodies)
     final = settle(case, shaped, classes, folder / "shaped", f"mound: settling without the formwork{which}",

@@ -8,9 +8,8 @@ import pytest
 
 from orchestrator.case.config import CaseError, parse_case
 from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
-from orchestrator.dem import clumps
 from orchestrator.coupling.bodies import LONE, Bodies
-from orchestrator.dem.mound import SLOPE_TOLERANCE, build_mound, initial_clumps
+from orchestrator.dem.mound import SLOPE_TOLERANCE, build_mound, initial_clumps, trim
 from orchestrator.physics import shapes
 from tests.dem.test_mound import small_case
 
@@ -42,7 +41,8 @@ def test_each_stone_is_a_whole_clump_of_its_grades_mass_with_one_contact_class()
 def test_clumps_are_trimmed_whole():
     case = clump_case()
     state, _, bodies = initial_clumps(case)
-    kept, kept_bodies = clumps.trim_clumps(state, bodies, case.mound)
+    kept, kept_bodies = trim(state, case.mound, bodies=bodies)
+    assert kept_bodies is not None
     assert 0 < kept_bodies.count < bodies.count
     centre = kept_bodies.state(kept.x[:, ::2], np.zeros((kept.count, 2)))[0]
     trapezoid = case.mound.trapezoid

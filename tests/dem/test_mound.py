@@ -87,7 +87,7 @@ def test_shaping_takes_the_formwork_away():
     case = small_case()
     state, _ = initial_state(case)
     assert state.fixed_count > case.mound.bed_count
-    shaped = trim(state, case.mound, fixed_kept=case.mound.bed_count)
+    shaped, _ = trim(state, case.mound, fixed_kept=case.mound.bed_count)
     assert shaped.fixed_count == case.mound.bed_count
 
 
@@ -180,7 +180,7 @@ def test_rows_touch_both_slopes():
 def test_trim_removes_stones_above_the_target_surface():
     case = small_case()
     state, _ = initial_state(case)
-    trimmed = trim(state, case.mound)
+    trimmed, _ = trim(state, case.mound)
     h = trimmed.x[:, 2] - case.mound.bed_top
     stones = trimmed.flag == FLAG_MOUND
     assert np.all(h[stones] <= case.mound.trapezoid.surface(trimmed.x[stones, 0]))
