@@ -15,7 +15,7 @@ is timed apart. Last line: ``minutes_per_1000_waves: X`` (aim <= 60).
 
 ``--shape clump`` builds and runs the same storm on the mound as rigid clumps (``mound.shape = "clump"``, one LIGGGHTS
 rank, as a job with clumps runs) right after the spheres, the spheres' figure measured in the same run beside it;
-the last line is then the clumps' (aim <= 3x the spheres').
+the last line is then the clumps' figure, the spheres' and their ratio (aim for clumps: <= 3x the spheres').
 """
 
 from __future__ import annotations
@@ -83,11 +83,12 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="vofdem-storm-") as tmp:
         spheres = storm(storm_case(args.ranks), Path(tmp) / "spheres", args.kinematics)
-        if args.shape == "clump":
-            clumps = storm(storm_case(1, "clump"), Path(tmp) / "clumps", args.kinematics)
-            print(f"clumps {clumps:.1f} min against spheres {spheres:.1f} min per {STORM} waves: "
-                  f"{clumps / spheres:.2f}x (aim <= 3x)")
-    print(f"minutes_per_1000_waves: {(clumps if args.shape == 'clump' else spheres):.1f}")
+        if args.shape == "sphere":
+            print(f"minutes_per_1000_waves: {spheres:.1f}")
+            return
+        clumps = storm(storm_case(1, "clump"), Path(tmp) / "clumps", args.kinematics)
+    print(f"minutes_per_1000_waves: {clumps:.1f} (clumps; spheres {spheres:.1f} in the same run: {clumps / spheres:.2f}x, "
+          f"aim <= 3x)")
 
 
 if __name__ == "__main__":
