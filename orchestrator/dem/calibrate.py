@@ -151,6 +151,11 @@ def threshold_rolling_resistance(case: Case, coefficient: float) -> float:
     mound = case.mound
     if mound is None:
         raise ValueError("case has no [mound] section: there are no stones to calibrate")
+    if mound.shape == "clump":
+        raise ValueError(f"--threshold = {coefficient} with mound.shape = 'clump': the rolling resistance from a "
+                         "threshold is the moment balance of a sphere resting on two, and a clump's threshold depends "
+                         "on its shape (`vofdem verify clump-incipient-motion` measures one); calibrate a mound of "
+                         "clumps to the angle of repose alone (without --threshold)")
     if not 0.0 < coefficient <= 2.0:
         raise ValueError(f"--threshold = {coefficient}: an Izbash coefficient must be in (0, 2] "
                          f"(exposed stone {forces.IZBASH_EXPOSED}, embedded {forces.IZBASH_EMBEDDED})")

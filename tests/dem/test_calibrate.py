@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from orchestrator.case.config import load_case
+from orchestrator.case.config import load_case, parse_case
 from orchestrator.cli import app
 from orchestrator.coupling import forces
+from orchestrator.coupling.bodies import LONE, Bodies
 from orchestrator.coupling.particles import FLAG_FIXED, FLAG_MOUND, ParticleState
 from orchestrator.coupling.profile import nominal_diameter
 from orchestrator.dem import calibrate as cal
-from orchestrator.coupling.bodies import LONE, Bodies
 from orchestrator.dem.mound import stone_radii
 from orchestrator.dem.placement import stone_rows
 from tests.case.test_config import write_case
@@ -159,6 +159,13 @@ def test_cli_refuses_a_threshold_out_of_range_before_any_pile(tmp_path):
                                      "--threshold", value])
         assert result.exit_code == 2 and "--threshold" in result.output and message in result.output
     assert not (tmp_path / "new.toml").exists()
+
+
+def test_a_threshold_is_refused_for_a_mound_of_clumps_naming_the_shape():
+    data = small_case(enabled=False).model_dump(mode="json")
+    data["mound"].update(shape="clump", gradation=[{"radius": 0.012, "count": 40}])
+    with pytest.raises(ValueError, match="mound.shape = 'clump'.*angle of repose alone"):
+        cal.calibrate(parse_case(data), threshold=forces.IZBASH_CENTRE)
 
 
 @pytest.mark.slow
