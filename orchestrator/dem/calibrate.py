@@ -211,7 +211,7 @@ def measure_pile(state: ParticleState, pile: Case, bodies: Bodies | None = None)
     if bodies is None:
         packing = float(solid_fraction(core, stones.x[:, 0], stones.x[:, 2], stones.radius)[0, 0])
     else:
-        body = bodies.body[state.flag == FLAG_MOUND]
+        body = bodies.labels()[state.flag == FLAG_MOUND]
         packing = float(union_cell_areas(core, stones.x[:, 0], stones.x[:, 2], stones.radius, body)[0, 0]
                         / core.areas()[0, 0])
     return off, on, height, packing
