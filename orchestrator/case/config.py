@@ -381,14 +381,16 @@ class Case(Section):
     @property
     def dem_timestep_limit(self) -> float:
         """DEM_DT_SAFETY sqrt(m_min / k_max) of the lightest mobile stone: the regular bed is held fixed, and a
-        contact with a fixed sphere oscillates with the mobile stone's mass alone. Of clumps, the lightest sphere
-        of the table's clumps, as LIGGGHTS' step check counts it (a clump's contact far from its centre moves
-        less mass than the whole clump)."""
+        contact with a fixed sphere oscillates with the mobile stone's mass alone. Of clumps, m_min is the smallest
+        mass a contact on the smallest grade's clumps moves (:func:`orchestrator.physics.shapes.contact_mass`: the
+        clump turns about its centre as it is pushed, so a contact far from the centre moves less than its mass)."""
         assert self.mound is not None
         radius = min(g.radius for g in self.mound.gradation)
         if self.mound.shape == "clump":
-            radius = shapes.grade_extremes(radius)[1]
-        m_min = relations.sphere_mass(radius, self.mound.density)
+            m_min = (self.mound.density * (shapes.NOMINAL_PER_RADIUS * radius) ** 3
+                     * shapes.table_contact_mass(self.contact.stiffness_ratio))
+        else:
+            m_min = relations.sphere_mass(radius, self.mound.density)
         return DEM_DT_SAFETY * math.sqrt(m_min / self.max_stiffness)
 
     @property

@@ -96,6 +96,18 @@ class Bodies:
         out[member] = self.centres(x)[self.body[member]]
         return out
 
+    def contact_masses(self, x: np.ndarray, radius: np.ndarray, stiffness_ratio: float) -> np.ndarray:
+        """(B,) per unit density the smallest mass a contact on each clump moves
+        (:func:`orchestrator.physics.shapes.contact_mass`), from its atoms at ``x`` (N, 2) of ``radius``."""
+        member = np.flatnonzero(self.body != LONE)
+        b = self.body[member]
+        distance = np.hypot(*(x[member] - self.centres(x)[b]).T)
+        per_atom = shapes.contact_mass(distance, radius[member], self.volume[b], self.inertia[b, 1, 1],
+                                       stiffness_ratio)
+        out = np.full(self.count, np.inf)
+        np.minimum.at(out, b, per_atom)
+        return out
+
     def turn(self, x: np.ndarray) -> np.ndarray:
         """Each clump's rotation about y since placed (rad, x towards z positive)."""
         now = x[self.axis[:, 1]] - x[self.axis[:, 0]]

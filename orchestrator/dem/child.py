@@ -100,6 +100,7 @@ class _Child:
         self.job, self.folder = job, folder
         # Under mpirun every rank runs this; rank 0 writes the files and talks to the parent.
         self.root = int(os.environ.get("OMPI_COMM_WORLD_RANK", os.environ.get("PMI_RANK", "0"))) == 0
+        self.ranks = int(os.environ.get("OMPI_COMM_WORLD_SIZE", os.environ.get("PMI_SIZE", "1")))
         self.lmp = Liggghts(folder / "log.liggghts")
         self.template = ParticleState.load(Path(job.flags))
         with np.load(job.flags) as data:
@@ -216,16 +217,21 @@ class _Child:
         fext[rows.mobile, 2] = force[:, 1]
 
     def clump_forces(self, step: int, fext: np.ndarray) -> None:
-        """:meth:`update_forces` of a job with clumps (one rank): each clump forced as one body through its centre of
-        mass (:mod:`orchestrator.coupling.bodies`), each mobile lone sphere as a sphere at its centre. With exposure
+        """:meth:`update_forces` of a job with clumps: each clump forced as one body through its centre of mass
+        (:mod:`orchestrator.coupling.bodies`), each mobile lone sphere as a sphere at its centre. With exposure
         sampling a clump's exposure is that of its highest sphere's top under the pile's outline, over one D_n of
         the clump, and its flow is sampled ``reference_height`` D_n above that top as a sphere's is; its lift and
-        near-bed turbulence act as far as it is exposed."""
+        near-bed turbulence act as far as it is exposed. A clump's force needs all of its spheres, which ranks
+        may share: on more than one rank every rank gathers all atoms, computes every clump's force and keeps its
+        own atoms' shares (the same numbers on every rank)."""
         f, bodies = self.job.forcing, self.bodies
         assert bodies is not None
         order = self.lmp.atom("id") - 1
-        x, v = np.empty((order.size, 2)), np.empty((order.size, 2))
-        x[order], v[order] = self.lmp.atom("x")[:, ::2], self.lmp.atom("v")[:, ::2]
+        if self.ranks > 1:
+            x, v = self.lmp.gather("x")[:, ::2], self.lmp.gather("v")[:, ::2]
+        else:
+            x, v = np.empty((order.size, 2)), np.empty((order.size, 2))
+            x[order], v[order] = self.lmp.atom("x")[:, ::2], self.lmp.atom("v")[:, ::2]
         centre, velocity, turn = bodies.state(x, v)
         radius, lone, dn = self.template.radius, self.lone, self.clump_dn
         points = np.concatenate([x[lone], centre])

@@ -335,13 +335,22 @@ def case_tables(case: Case, classes: dict[str, np.ndarray]) -> dict[str, np.ndar
 
 
 def check_timestep(dt: float, state: ParticleState, tables: dict[str, np.ndarray], density: float,
-                   field: str = "contact.timestep") -> None:
+                   field: str = "contact.timestep", bodies: Bodies | None = None) -> None:
     """Refuse a DEM step above DEM_DT_SAFETY sqrt(m_min / K_max) of the sampled stiffnesses (m_min of the
-    mobile particles: held-fixed ones are not integrated)."""
-    m_min = float(sphere_mass(state.radius[state.flag != FLAG_FIXED].min(), density))
+    mobile stones: held-fixed ones are not integrated; of ``bodies``' clumps, the smallest mass a contact on one
+    moves, :meth:`Bodies.contact_masses`)."""
+    mobile = state.flag != FLAG_FIXED
+    if bodies is not None:
+        mobile &= bodies.body == LONE
+    masses = [sphere_mass(state.radius[mobile], density)]
+    if bodies is not None:
+        ratio = float(np.max(tables["kt"] / tables["kn"]))
+        masses.append(density * bodies.contact_masses(state.x[:, ::2], state.radius, ratio))
+    m_min = float(np.concatenate(masses).min())
     k_max = float(tables["kn"].max())
     limit = DEM_DT_SAFETY * math.sqrt(m_min / k_max)
-    if dt > limit:
+    # a clump's mass is computed from its atoms as they now stand, the case's limit from the table's shapes
+    if dt > limit * (1 + 1e-6):
         raise ValueError(f"{field} = {dt:.4g} s is above the stable limit {DEM_DT_SAFETY} * sqrt(m_min / K_max) = "
                          f"{limit:.4g} s of the sampled stiffnesses (K_max = {k_max:.4g} N/m, m_min = {m_min:.4g} kg)")
 
@@ -375,7 +384,7 @@ def run_dem_stage(case: Case, kinematics: Path | None, start: Path, run_dir: Pat
     state = ParticleState.load(start)
     classes = class_arrays(start)
     tables = case_tables(case, classes)
-    check_timestep(case.dem_timestep, state, tables, case.mound.density)
+    check_timestep(case.dem_timestep, state, tables, case.mound.density, bodies=Bodies.beside(start))
     duration = case.stage_durations[stage] if duration is None else duration
     forcing = case_forcing(case, kinematics, join, stage)
     if bodies_path(start).is_file():
@@ -403,9 +412,6 @@ def run_job(job: DemJob, folder: Path, ranks: int = 1, label: str = "DEM", show_
     simulated time with particle-steps/s. A failed child raises :class:`SolverError` with the tails
     of its stdout and of LIGGGHTS' log.
     """
-    if job.forcing.bodies is not None and ranks > 1:
-        raise ValueError(f"a job with clumps runs on one rank (resources.liggghts_ranks = {ranks}): each clump's "
-                         "force is computed from all of its spheres")
     folder = folder.resolve()
     folder.mkdir(parents=True, exist_ok=True)
     text = job.model_dump_json(indent=2)

@@ -269,7 +269,7 @@ def settle(case: Case, state: ParticleState, classes: dict[str, np.ndarray], fol
     assert mound is not None
     tables = case_tables(case, classes)
     dt = case.dem_timestep_limit
-    check_timestep(dt, state, tables, mound.density, field="dem_timestep_limit (mound settling)")
+    check_timestep(dt, state, tables, mound.density, field="dem_timestep_limit (mound settling)", bodies=bodies)
     forcing = case_forcing(case, None)
     if bodies is not None:
         folder.mkdir(parents=True, exist_ok=True)

@@ -316,6 +316,33 @@ NOMINAL_PER_RADIUS = (4.0 / 3.0 * math.pi) ** (1.0 / 3.0)
 """D_n / r of a sphere: a gradation's grade of radius r keeps its mass as clumps of this nominal diameter."""
 
 
+def contact_mass(distance: np.ndarray, radius: np.ndarray, volume: np.ndarray, inertia: np.ndarray,
+                 stiffness_ratio: float) -> np.ndarray:
+    """The mass a contact on a sphere of a planar rigid clump sets in motion, as the normal stiffness K_n sees it
+    (per unit density, elementwise over spheres): the step limit sqrt(m / K_n) of a clump takes this m.
+
+    A force along a line at distance d from the centre of mass of a body of mass V and inertia I_yy (turning about
+    y only, as ``fix rigid`` here lets it) accelerates its point of action as a mass m with 1 / m = 1 / V + d^2 / I_yy.
+    A normal force on sphere i (centre at ``distance`` d_i from the clump's centre, radius r_i) acts along a line
+    through c_i, at most d_i from the centre: m_n = 1 / (1 / V + d_i^2 / I_yy). A tangential force acts at the
+    contact point, at most d_i + r_i from it: m_t = 1 / (1 / V + (d_i + r_i)^2 / I_yy), on the stiffness
+    K_s = ``stiffness_ratio`` K_n, which K_n sees as m_t / ratio. The smaller of the two."""
+    normal = 1.0 / (1.0 / volume + distance**2 / inertia)
+    tangential = 1.0 / (1.0 / volume + (distance + radius) ** 2 / inertia)
+    return np.minimum(normal, tangential / stiffness_ratio)
+
+
+def table_contact_mass(stiffness_ratio: float) -> float:
+    """The smallest :func:`contact_mass` over the table's shapes at D_n = 1 (per unit density; a clump of D_n
+    scales it by D_n^3)."""
+    masses = []
+    for name in SHAPES:
+        centres, radii, body, _ = unit_shape(name)
+        masses.append(contact_mass(np.hypot(*(centres - body.centre).T), radii, body.volume, body.inertia[1, 1],
+                                   stiffness_ratio).min())
+    return float(min(masses))
+
+
 def grade_extremes(radius: float) -> tuple[float, float]:
     """(the longest L, the smallest sphere radius) over the table's clumps of the grade of sphere radius ``radius``."""
     scaled_all = [scaled(s, NOMINAL_PER_RADIUS * radius) for s in SHAPES.values()]

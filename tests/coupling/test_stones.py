@@ -80,3 +80,15 @@ def test_a_states_clumps_are_beside_its_file(tmp_path: Path) -> None:
     bodies.save(bodies_path(tmp_path / "final.npz"))
     found = Bodies.beside(tmp_path / "final.npz")
     assert found is not None and np.array_equal(found.body, bodies.body)
+
+
+def test_a_clumps_contact_mass_follows_it_as_it_turns_and_moves() -> None:
+    state, bodies = _pile()
+    placed = bodies.contact_masses(state.x[:, ::2], state.radius, 0.25)
+    # the tapered clump of D_n = 1.612 cm: the table's lightest contact is on a shape of this kind
+    assert placed[0] == pytest.approx(shapes.table_contact_mass(0.25) * (shapes.NOMINAL_PER_RADIUS * 0.01) ** 3,
+                                      rel=1e-9)
+    assert np.all(placed < bodies.volume)
+    angle = 0.7
+    turned = shapes.rotated(state.x[:, ::2], angle) + [0.3, -0.1]
+    np.testing.assert_allclose(bodies.contact_masses(turned, state.radius, 0.25), placed, rtol=1e-9)

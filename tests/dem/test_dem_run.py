@@ -15,7 +15,8 @@ from orchestrator.coupling.particles import FLAG_FIXED, FLAG_MOUND, ParticleStat
 from orchestrator.dem.job import Forcing, check_timestep, prepare_job, run_dem_stage, run_job
 from orchestrator.runtime.environment import SolverError
 from orchestrator.verify import registry
-from orchestrator.verify.clump_dem import clump_settling_velocity
+from orchestrator.coupling.bodies import clump_bodies
+from orchestrator.verify.clump_dem import clump_settling_velocity, shaped
 from orchestrator.verify.dem import DOMAIN, _state, _tables, current_force, incipient_speed
 
 
@@ -174,3 +175,29 @@ def test_the_child_starts_without_pandas_matplotlib_or_vtk():
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
+
+
+@pytest.mark.slow
+def test_clumps_on_two_mpi_ranks_give_the_serial_result(tmp_path):
+    """Two clumps falling in still water onto a bed sphere, the upper across the ranks' boundary at z = 1 (the
+    domain splits along its longest side): every rank forces every clump from all of its spheres."""
+    placed = [shaped("tapered", 0.03, 0.4, (0.5, 1.0)), shaped("long", 0.03, -0.3, (0.51, 0.12))]
+    bodies, atoms, radius = clump_bodies(placed, lone=1)
+    bodies.save(tmp_path / "bodies.npz")
+    n = 1 + radius.size
+    state = ParticleState(np.arange(1, n + 1), np.column_stack([np.r_[0.5, atoms[:, 0]], np.zeros(n),
+                                                               np.r_[0.01, atoms[:, 1]]]),
+                          np.zeros((n, 3)), np.zeros((n, 3)), np.r_[0.01, radius], np.ones(n, dtype=np.int32),
+                          np.r_[FLAG_FIXED, np.full(radius.size, FLAG_MOUND)])
+    finals = []
+    for ranks in (1, 2):
+        folder = tmp_path / f"ranks{ranks}"
+        forcing = Forcing(mode="water", rho=1000.0, rho_p=2650.0, c_d=0.5, bodies=str(tmp_path / "bodies.npz"))
+        job = prepare_job(folder, state, _tables(1e4, 0.3, 0.5, 1.0), DOMAIN, dt=5e-5, duration=2.0,
+                          forcing=forcing, coupling_interval=10, output_interval=0.5)
+        finals.append(ParticleState.load(run_job(job, folder, ranks=ranks, show_progress=False).final_state))
+    serial, parallel = finals
+    centres = [bodies.centres(s.x[:, ::2]) for s in (state, serial, parallel)]
+    assert centres[0][0, 1] - centres[1][0, 1] > 0.5  # the upper clump fell onto the lower one
+    np.testing.assert_allclose(parallel.x, serial.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(parallel.v, serial.v, rtol=0, atol=1e-7)

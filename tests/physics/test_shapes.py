@@ -149,3 +149,33 @@ def test_a_clumps_centre_and_inertia_match_a_point_lattice(name: str) -> None:
     assert body.volume == pytest.approx(volume, rel=2e-3)
     assert np.allclose(body.centre, centre[[0, 2]], rtol=0, atol=2e-3)
     assert np.allclose(body.inertia, inertia, rtol=0, atol=3e-3 * np.abs(inertia).max())
+
+
+def impulse_response_mass(body: shapes.Body, point: np.ndarray, direction: np.ndarray) -> float:
+    """1 / (the velocity along ``direction`` that a unit impulse along it gives ``point`` of a body free in the plane):
+    v = J / V + omega x r, omega = (r x J) / I_yy, from the rigid body's equations of motion."""
+    r = point - body.centre
+    omega = (r[0] * direction[1] - r[1] * direction[0]) / body.inertia[1, 1]
+    velocity = direction / body.volume + omega * np.array([-r[1], r[0]])
+    return 1.0 / float(velocity @ direction)
+
+
+@pytest.mark.parametrize("name", sorted(shapes.SHAPES))
+def test_the_contact_mass_is_the_smallest_a_contact_on_the_clumps_surface_moves(name: str) -> None:
+    centres, radii, body, _ = shapes.unit_shape(name)
+    ratio = 0.25
+    turns = np.linspace(0.0, 2 * math.pi, 721)
+    normals = np.column_stack([np.cos(turns), np.sin(turns)])
+    lowest = math.inf
+    for c, r in zip(centres, radii, strict=True):
+        for n in normals:
+            point = c + r * n
+            tangent = np.array([-n[1], n[0]])
+            lowest = min(lowest, impulse_response_mass(body, point, n),
+                         impulse_response_mass(body, point, tangent) / ratio)
+    distance = np.hypot(*(centres - body.centre).T)
+    bound = shapes.contact_mass(distance, radii, body.volume, body.inertia[1, 1], ratio).min()
+    # the closed form's lever arms (d_i, d_i + r_i) are reached on the surface: the search meets them from above
+    assert lowest == pytest.approx(bound, rel=1e-4)
+    assert lowest >= bound * (1 - 1e-12)
+    assert bound < body.volume
