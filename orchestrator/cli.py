@@ -293,7 +293,8 @@ def calibrate(
     threshold: Annotated[float | None, typer.Option(
         help="set the rolling resistance from the threshold of motion instead: a surface stone rolls at "
              "C sqrt(2 g Delta D_n50), C an Izbash coefficient (0.86 exposed ... 1.20 embedded, centre 1.02); "
-             "--friction then fits the friction angle alone")] = None,
+             "--friction then fits the friction angle alone. With mound.shape = 'clump': fit the rolling resistance "
+             "and the friction angle to the angle and this C at once")] = None,
 ) -> None:
     """Fit rolling resistance (and friction) to an angle of repose with short DEM piles; write a new case file."""
     from orchestrator.dem import calibrate as cal
@@ -305,14 +306,16 @@ def calibrate(
             _fail(f"{target} exists: choose another --out (a case file is never overwritten)")
         if workdir is not None and workdir.exists() and any(workdir.iterdir()):
             _fail(f"--workdir {workdir} is not empty")
-        table = Table("trial", "rolling resistance", "friction deg", "angle deg", "packing", title="piles")
+        table = Table("trial", "rolling resistance", "friction deg", "angle deg", "packing", "threshold C",
+                      title="piles")
 
         def show(t: cal.Trial) -> None:
+            c = "-" if t.threshold is None else f"{t.threshold:.3f}"
             table.add_row(str(table.row_count + 1), f"{t.rolling_friction:.4f}", f"{t.friction_angle:.2f}",
-                          f"{t.angle:.2f}", f"{t.packing:.4f}")
+                          f"{t.angle:.2f}", f"{t.packing:.4f}", c)
             console.print(f"trial {table.row_count}: rolling {t.rolling_friction:.4f}, friction "
-                          f"{t.friction_angle:.2f} deg -> angle {t.angle:.2f} deg, packing {t.packing:.4f}",
-                          highlight=False)
+                          f"{t.friction_angle:.2f} deg -> angle {t.angle:.2f} deg, packing {t.packing:.4f}"
+                          + ("" if t.threshold is None else f", threshold C {c}"), highlight=False)
 
         result = cal.calibrate(model, angle, friction, packing, trials, workdir, on_trial=show, threshold=threshold)
         written = cal.write_calibrated_case(case, target, result)
@@ -321,15 +324,20 @@ def calibrate(
     console.print(table)
     best = result.best
     console.print(f"written: {written}", highlight=False)
-    if threshold is not None:
+    if threshold is not None and best.threshold is None:
         console.print(f"rolling resistance {best.rolling_friction:.4f} from the threshold of motion: a surface stone "
                       f"rolls at {threshold:g} sqrt(2 g Delta D_n50)", highlight=False)
     if abs(result.angle_error) > cal.ANGLE_TOLERANCE:
         err.print(f"[yellow]warning:[/] the best pile stands at {best.angle:.2f} deg, {result.angle_error:+.2f} deg "
-                  f"from the target" + ("" if friction else " (try --friction)"))
+                  f"from the target" + ("" if friction or best.threshold is not None else " (try --friction)"))
+    outside = result.threshold_outside_band
+    if outside:
+        err.print(f"[yellow]warning:[/] the best trial's clump moves at C = {best.threshold:.3f}, outside Izbash's "
+                  f"band {cal.IZBASH_BAND[0]} ... {cal.IZBASH_BAND[1]}")
     print(f"calibrate: angle {best.angle:.2f} deg (target {angle:g}), rolling_friction {best.rolling_friction:.4f}, "
-          f"friction_angle {best.friction_angle:.2f} deg, packing {best.packing:.4f}")
-    if abs(result.angle_error) > cal.ANGLE_TOLERANCE:
+          f"friction_angle {best.friction_angle:.2f} deg, packing {best.packing:.4f}"
+          + ("" if best.threshold is None else f", threshold C {best.threshold:.3f} (target {threshold:g})"))
+    if abs(result.angle_error) > cal.ANGLE_TOLERANCE or outside:
         raise typer.Exit(1)
 
 

@@ -28,11 +28,17 @@ Round stones cannot match both an angle of repose and the threshold of motion wi
 the rolling resistance that makes a pile of spheres stand at 40 deg (mu_r ~ 0.9) makes a surface stone
 resting on two of its own size hold against 1.33 sqrt(2 g Delta D_n50), past Izbash's band for embedded
 stone (C = 1.20); the damage of a mound under waves follows the threshold. With ``threshold`` (an Izbash
-coefficient C) the rolling resistance is set from the threshold instead, by the moment balance of that
+coefficient C) and round stones, the rolling resistance is set from the threshold instead, by the moment balance of that
 surface stone (:func:`orchestrator.coupling.forces.rolling_resistance_for_threshold`, checked against the DEM by
 ``vofdem verify incipient-motion``), and the friction angle alone is fitted to the angle of repose
 (bounded Brent; friction hardly changes a rolling threshold). The pile then stands as steep as such
 stones can; the report says how far that is from the target.
+
+A mound of clumps (``mound.shape = "clump"``) with ``threshold`` is fitted to both targets at once: Nelder-Mead over
+(mu_r, friction angle) on ((beta - beta_target) / 1 deg)^2 + ((C - C_target) / THRESHOLD_SCALE)^2, C measured in
+every trial as ``vofdem verify clump-incipient-motion`` measures it, on the case's clump of D_n50 resting on a row of
+its bed spheres, with the trial's coefficients, the case's Morison forcing and its near-bed turbulence if it has
+any (:func:`clump_threshold_coefficient`). The report says how close it came to each.
 
 The calibrated values are written into a new case file (the input with its ``[contact]`` updated
 and the trials in a comment); the input is never overwritten.
@@ -44,7 +50,7 @@ import math
 import tempfile
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +63,10 @@ from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
 from orchestrator.coupling.bodies import Bodies
 from orchestrator.coupling.cell_areas import solid_fraction, union_cell_areas
 from orchestrator.coupling.profile import mound_stones, nominal_diameter, state_profile
+from orchestrator.dem.job import reference_reduced_mass, turbulence_seed
 from orchestrator.dem.mound import build_mound, stone_radii
+from orchestrator.dem.properties import pair_tables
+from orchestrator.dem.threshold import Pocket, clump_threshold, izbash_coefficient
 from orchestrator.dem.placement import stone_rows
 from orchestrator.flow.mesh import FlumeGrid
 from orchestrator.physics.relations import NOMINAL_PER_DIAMETER
@@ -83,6 +92,22 @@ ANGLE_SCALE, PACKING_SCALE = 1.0, 0.01
 DEFAULT_TRIALS = 12
 ANGLE_TOLERANCE = 2.0
 """deg: a calibration whose best trial misses the target by more is reported as failed."""
+THRESHOLD_SHAPE, THRESHOLD_LAID = "tapered", 0.0
+"""The clump whose threshold a calibration of clumps measures: the clump-incipient-motion verification's shape, laid
+with its long axis along the current, at the case's D_n50 on a row of the case's bed spheres."""
+THRESHOLD_SPAN = (0.3, 3.0)
+"""The current rises over this span of the clump's moment balance without rolling resistance (which rolling
+resistance raises, and turbulence lowers)."""
+THRESHOLD_RATE = 0.02
+"""m/s^2 of the rising current: the threshold errs high by this times the few tenths of a second a clump takes to
+leave its pocket (about 0.5 % of it)."""
+IZBASH_BAND = (forces.IZBASH_EXPOSED, forces.IZBASH_EMBEDDED)
+REST_TIME, REST_SPEED = 3.0, 0.01
+"""s the clump of a threshold trial is given to come to rest on its bed row, and m/s its spheres may still move:
+LIGGGHTS' rolling resistance (epsd2) has no damping, and a large one leaves the clump rocking by microns (1.7 mm/s
+after 3 s at mu_r = 2), far below the millimetre that counts as motion."""
+THRESHOLD_SCALE = 0.05
+"""Objective scale of the Izbash coefficient: 0.05 of C weighs as 1 deg of angle."""
 
 
 @dataclass(frozen=True)
@@ -97,6 +122,7 @@ class Trial:
     height: float  # m above the bed top
     packing: float
     settled: bool
+    threshold: float | None = None  # clumps: Izbash's C of the clump's measured threshold (clump_threshold_coefficient)
 
 
 @dataclass(frozen=True)
@@ -105,11 +131,23 @@ class Calibration:
     target_packing: float | None
     best: Trial
     trials: tuple[Trial, ...]
-    threshold: float | None = None  # the Izbash coefficient the rolling resistance was set from
+    threshold: float | None = None  # the Izbash coefficient: spheres' rolling resistance set from it, clumps' target
 
     @property
     def angle_error(self) -> float:
         return self.best.angle - self.target_angle
+
+    @property
+    def threshold_outside_band(self) -> bool:
+        """The best trial's measured C (clumps) lies outside Izbash's band."""
+        return self.best.threshold is not None and not IZBASH_BAND[0] <= self.best.threshold <= IZBASH_BAND[1]
+
+    @property
+    def threshold_error(self) -> float | None:
+        """The best trial's measured C less the target (clumps fitted to both targets), else None."""
+        if self.best.threshold is None or self.threshold is None:
+            return None
+        return self.best.threshold - self.threshold
 
 
 def pile_case(case: Case, stones: int = PILE_STONES) -> Case:
@@ -151,14 +189,7 @@ def threshold_rolling_resistance(case: Case, coefficient: float) -> float:
     mound = case.mound
     if mound is None:
         raise ValueError("case has no [mound] section: there are no stones to calibrate")
-    if mound.shape == "clump":
-        raise ValueError(f"--threshold = {coefficient} with mound.shape = 'clump': the rolling resistance from a "
-                         "threshold is the moment balance of a sphere resting on two, and a clump's threshold depends "
-                         "on its shape (`vofdem verify clump-incipient-motion` measures one); calibrate a mound of "
-                         "clumps to the angle of repose alone (without --threshold)")
-    if not 0.0 < coefficient <= 2.0:
-        raise ValueError(f"--threshold = {coefficient}: an Izbash coefficient must be in (0, 2] "
-                         f"(exposed stone {forces.IZBASH_EXPOSED}, embedded {forces.IZBASH_EMBEDDED})")
+    check_threshold(coefficient)
     dn50 = nominal_diameter(stone_radii(case))
     radius = 0.5 * dn50 / NOMINAL_PER_DIAMETER
     speed = forces.izbash_speed(coefficient, dn50, mound.density, case.fluid.density)
@@ -167,6 +198,34 @@ def threshold_rolling_resistance(case: Case, coefficient: float) -> float:
                                                        case.morison.drag, case.morison.lift)
     except ValueError as exc:
         raise ValueError(f"--threshold = {coefficient}: {exc}") from None
+
+
+def check_threshold(coefficient: float) -> None:
+    if not 0.0 < coefficient <= 2.0:
+        raise ValueError(f"--threshold = {coefficient}: an Izbash coefficient must be in (0, 2] "
+                         f"(exposed stone {forces.IZBASH_EXPOSED}, embedded {forces.IZBASH_EMBEDDED})")
+
+
+def clump_threshold_coefficient(case: Case, rolling_friction: float, friction_angle: float, folder: Path) -> float:
+    """Izbash's C of the threshold of motion of the case's clump (THRESHOLD_SHAPE at its D_n50) resting on a row of
+    its bed spheres under a rising current (:func:`orchestrator.dem.threshold.clump_threshold`), with these contact
+    coefficients, the case's Morison forcing and, where the case has it, its near-bed turbulence. A clump that holds
+    to the end of the ramp counts as moving there (C is then a lower bound)."""
+    mound = case.mound
+    assert mound is not None
+    dn50 = nominal_diameter(stone_radii(case))
+    contact = case.contact.model_copy(update={"rolling_friction": rolling_friction, "friction_angle": friction_angle})
+    tables = pair_tables(np.array([contact.stiffness]), np.array([friction_angle]), contact,
+                         reference_reduced_mass(mound))
+    m = case.morison
+    pocket = Pocket(mound.density, case.fluid.density, m.drag, m.lift, m.inertia, m.reference_height,
+                    mound.bed_radius, tables, case.dem_timestep, rolling=rolling_friction > 0, rest_time=REST_TIME,
+                    at_rest=REST_SPEED)
+    seed = turbulence_seed(case.monte_carlo.seed, 0) if m.turbulence != "none" else None
+    measured, balance = clump_threshold(folder, THRESHOLD_SHAPE, dn50, THRESHOLD_LAID, pocket, THRESHOLD_RATE, seed,
+                                        THRESHOLD_SPAN)
+    speed = THRESHOLD_SPAN[1] * balance if measured is None else measured
+    return izbash_coefficient(speed, dn50, mound.density, case.fluid.density)
 
 
 def with_contact(case: Case, rolling_friction: float, friction_angle: float) -> Case:
@@ -248,7 +307,11 @@ def calibrate(case: Case, target_angle: float = 40.0, friction: bool = False, ta
     resistance comes from that Izbash coefficient and only the friction angle is fitted (with
     ``friction``; without it, one trial measures the angle the case's friction gives).
     """
-    fixed_rolling = None if threshold is None else threshold_rolling_resistance(case, threshold)
+    clumps = case.mound is not None and case.mound.shape == "clump"
+    fit_threshold = threshold is not None and clumps
+    if fit_threshold:
+        check_threshold(threshold)
+    fixed_rolling = None if threshold is None or clumps else threshold_rolling_resistance(case, threshold)
     if target_packing is not None and threshold is not None:
         raise ValueError("--packing needs the rolling resistance free: it cannot be combined with --threshold")
     if not 0.0 < target_angle < 90.0:
@@ -268,7 +331,11 @@ def calibrate(case: Case, target_angle: float = 40.0, friction: bool = False, ta
             key = (round(float(rolling), 6), round(float(angle), 6))
             if key in seen:
                 return seen[key]
-            result = run_trial(case, float(rolling), float(angle), root / f"trial-{len(done) + 1:02d}", stones)
+            folder = root / f"trial-{len(done) + 1:02d}"
+            result = run_trial(case, float(rolling), float(angle), folder, stones)
+            if fit_threshold:
+                c = clump_threshold_coefficient(case, float(rolling), float(angle), folder / "threshold")
+                result = replace(result, threshold=c)
             seen[key] = result
             done.append(result)
             if on_trial is not None:
@@ -279,6 +346,8 @@ def calibrate(case: Case, target_angle: float = 40.0, friction: bool = False, ta
 
         def cost(t: Trial) -> float:
             misfit = ((t.angle - target_angle) / ANGLE_SCALE) ** 2
+            if fit_threshold:
+                misfit += ((t.threshold - threshold) / THRESHOLD_SCALE) ** 2
             return misfit if target_packing is None else misfit + ((t.packing - target_packing) / PACKING_SCALE) ** 2
 
         if fixed_rolling is not None:
@@ -287,7 +356,7 @@ def calibrate(case: Case, target_angle: float = 40.0, friction: bool = False, ta
                                 bounds=FRICTION_BOUNDS, method="bounded", options={"xatol": 0.2, "maxiter": trials})
             else:
                 trial(fixed_rolling, phi0)
-        elif not friction:
+        elif not friction and not fit_threshold:
             minimize_scalar(lambda mu: (trial(mu, phi0).angle - target_angle) ** 2, bounds=ROLLING_BOUNDS,
                             method="bounded", options={"xatol": 0.01, "maxiter": trials})
         else:
@@ -332,12 +401,18 @@ def write_calibrated_case(case_path: Path, out: Path, calibration: Calibration) 
              f"# built and released in still water; target angle of repose {calibration.target_angle:g} deg"
              + (f", packing {calibration.target_packing:.4f}" if calibration.target_packing is not None else "") + ".",
              *([f"# Rolling resistance from the threshold of motion: a surface stone on two of its own size rolls at "
-                f"{calibration.threshold:g} sqrt(2 g Delta D_n50) (Izbash)."] if calibration.threshold is not None else []),
+                f"{calibration.threshold:g} sqrt(2 g Delta D_n50) (Izbash)."]
+               if calibration.threshold is not None and best.threshold is None else []),
+             *([f"# And target threshold C = {calibration.threshold:g} in U_c = C sqrt(2 g Delta D_n50) (Izbash), "
+                f"measured per trial on a {THRESHOLD_SHAPE} clump of D_n50 on a row of the bed spheres under a "
+                f"rising current."] if best.threshold is not None else []),
              f"# Best: angle {best.angle:.2f} deg (flanks {best.offshore_angle:.2f} / {best.onshore_angle:.2f}), "
-             f"packing {best.packing:.4f} (areal solid fraction of the pile's core).",
-             "# Trials (rolling resistance, friction angle deg -> angle of repose deg, packing):"]
+             f"packing {best.packing:.4f} (areal solid fraction of the pile's core)"
+             + (f", threshold C {best.threshold:.3f}." if best.threshold is not None else "."),
+             "# Trials (rolling resistance, friction angle deg -> angle of repose deg, packing"
+             + (", threshold C):" if best.threshold is not None else "):")]
     lines += [f"#   {t.rolling_friction:.4f}, {t.friction_angle:.2f} -> {t.angle:.2f}, {t.packing:.4f}"
-              for t in calibration.trials]
+              + (f", {t.threshold:.3f}" if t.threshold is not None else "") for t in calibration.trials]
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("x") as handle:  # "x": fails rather than overwrite a file that appeared meanwhile
         handle.write("\n".join(lines) + "\n" + tomli_w.dumps(data))

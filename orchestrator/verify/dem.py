@@ -24,7 +24,8 @@ from orchestrator.case.sections import LIFT_COEFFICIENT, Contact, Morison
 from orchestrator.coupling import forces
 from orchestrator.coupling.particles import FLAG_FIXED, FLAG_MOUND, ParticleState
 from orchestrator.dem import properties
-from orchestrator.dem.job import Domain, Forcing, prepare_job, run_job
+from orchestrator.dem.job import Forcing, prepare_job, run_job
+from orchestrator.dem.threshold import POCKET_DOMAIN, ramped_current
 from orchestrator.flow.kinematics import Kinematics
 from orchestrator.physics.relations import GRAVITY, NOMINAL_PER_DIAMETER, sphere_mass
 from orchestrator.verify import Figure, verification
@@ -32,7 +33,7 @@ from orchestrator.verify import Figure, verification
 RADIUS = 0.01
 DENSITY = 2650.0
 STIFFNESS = 1.0e4
-DOMAIN = Domain(xlo=0.0, xhi=1.0, zlo=0.0, zhi=2.0, half_width=0.03)
+DOMAIN = POCKET_DOMAIN
 
 
 def _new_folder(parent: Path, name: str) -> Path:
@@ -167,21 +168,6 @@ def morison(workdir: Path) -> Figure:
     details = (f"stone r = {RADIUS} m at rest in a 0.5 m/s current (kinematics file, pore velocity): "
                f"F_x = {measured:.6g} N vs 1/2 rho A C_D U^2 = {exact:.6g} N")
     return Figure.relative_error("morison", measured, exact, 1, details)
-
-
-def ramped_current(path: Path, start: float, rate: float, duration: float) -> Path:
-    """A kinematics file of a uniform current along x rising linearly from ``start`` at ``rate`` (m/s^2)."""
-    x, z = np.linspace(DOMAIN.xlo, DOMAIN.xhi, 11), np.linspace(DOMAIN.zlo, DOMAIN.zhi, 11)
-    t = np.linspace(0.0, duration, 2)
-    u = np.zeros((2, 11, 11, 2))
-    u[..., 0] = (start + rate * t)[:, None, None]
-    dudt = np.zeros_like(u)
-    dudt[..., 0] = rate
-    kin = Kinematics(x=x, z=z, t=t, U=u, dUdt=dudt, alpha=np.ones((2, 11, 11)), porosity=np.ones((11, 11)),
-                     eta_x=np.array([0.0]), eta=np.zeros((2, 1)), velocity="pore", depth=DOMAIN.zhi)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    kin.save(path)
-    return path
 
 
 def incipient_speed(folder: Path, radius: float = 0.02, bed_radius: float = 0.015, rate: float = 0.01,

@@ -13,7 +13,7 @@ from orchestrator.coupling.bodies import LONE, Bodies, centre_weights, clump_bod
 from orchestrator.dem.job import Forcing, prepare_job, rigid_infile, run_job
 from orchestrator.physics import shapes
 from orchestrator.verify.dem import DOMAIN, _tables
-from orchestrator.verify.clump_dem import clump_state, shaped
+from orchestrator.dem.threshold import clump_state, shaped
 
 
 def _clumps() -> list[tuple[np.ndarray, np.ndarray]]:

@@ -161,11 +161,27 @@ def test_cli_refuses_a_threshold_out_of_range_before_any_pile(tmp_path):
     assert not (tmp_path / "new.toml").exists()
 
 
-def test_a_threshold_is_refused_for_a_mound_of_clumps_naming_the_shape():
+@pytest.mark.slow
+def test_a_mound_of_clumps_is_fitted_to_the_angle_and_the_threshold_at_once(tmp_path):
     data = small_case(enabled=False).model_dump(mode="json")
     data["mound"].update(shape="clump", gradation=[{"radius": 0.012, "count": 40}])
-    with pytest.raises(ValueError, match="mound.shape = 'clump'.*angle of repose alone"):
-        cal.calibrate(parse_case(data), threshold=forces.IZBASH_CENTRE)
+    case = parse_case(data)
+    result = cal.calibrate(case, target_angle=40.0, trials=3, workdir=tmp_path, stones=40,
+                           threshold=forces.IZBASH_CENTRE)
+    first, rolling, friction = result.trials
+    # Nelder-Mead's first simplex: the rolling resistance raised by 0.5, then the friction angle by 15 deg
+    assert rolling.rolling_friction == pytest.approx(first.rolling_friction + 0.5)
+    assert friction.friction_angle == pytest.approx(first.friction_angle + 15.0)
+    # the clump's threshold is measured in every trial; a laid clump holding past its tipping balance slides out,
+    # so more friction holds it longer (measured: C 1.07 at 20 deg, 1.27 at 30, 1.37 at 50, mu_r 0.5)
+    assert all(0.5 < t.threshold < 2.0 for t in result.trials)
+    assert friction.threshold > first.threshold + 0.03
+    cost = [((t.angle - 40.0) / cal.ANGLE_SCALE) ** 2 + ((t.threshold - forces.IZBASH_CENTRE) / cal.THRESHOLD_SCALE)
+            ** 2 for t in result.trials]
+    assert result.best is result.trials[int(np.argmin(cost))]
+    assert result.threshold_error == pytest.approx(result.best.threshold - forces.IZBASH_CENTRE)
+    written = cal.write_calibrated_case(_small_case_file(tmp_path), tmp_path / "new.toml", result)
+    assert f"C {result.best.threshold:.3f}" in written.read_text()
 
 
 @pytest.mark.slow

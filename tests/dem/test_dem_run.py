@@ -16,7 +16,8 @@ from orchestrator.dem.job import Forcing, check_timestep, prepare_job, run_dem_s
 from orchestrator.runtime.environment import SolverError
 from orchestrator.verify import registry
 from orchestrator.coupling.bodies import clump_bodies
-from orchestrator.verify.clump_dem import clump_settling_velocity, shaped
+from orchestrator.dem.threshold import shaped
+from orchestrator.verify.clump_dem import clump_settling_velocity
 from orchestrator.verify.dem import DOMAIN, _state, _tables, current_force, incipient_speed
 
 
