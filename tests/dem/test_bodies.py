@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from orchestrator.coupling.bodies import LONE, Bodies, centre_weights, clump_bodies
-from orchestrator.dem.job import Forcing, prepare_job, rigid_infile, run_job
+from orchestrator.dem.job import Forcing, prepare_job, rigid_infile
 from orchestrator.physics import shapes
 from orchestrator.verify.dem import DOMAIN, _tables
 from orchestrator.dem.threshold import clump_state, shaped
@@ -82,15 +82,14 @@ def test_refused_clumps() -> None:
         centre_weights(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([0.5, 0.2]))
 
 
-def test_a_job_with_clumps_runs_on_one_rank(tmp_path) -> None:
+def test_a_job_with_clumps_integrates_them_as_rigid_molecules(tmp_path) -> None:
     centres, radii = shaped("pair", 0.02, 0.0, (0.5, 1.0))
     state, path = clump_state(tmp_path, centres, radii)
     tables = _tables(1e4, 0.3, 0.5, 1.0)
     job = prepare_job(tmp_path / "b", state, tables, DOMAIN, dt=1e-4, duration=0.01,
                       forcing=Forcing(mode="water", bodies=str(path)))
     assert "rigid molecule" in job.physics and "hybrid sphere molecular" in job.setup
-    with pytest.raises(ValueError, match="liggghts_ranks = 2"):
-        run_job(job, tmp_path / "b", ranks=2, show_progress=False)
+    assert "neigh_modify exclude molecule all" in job.physics
 
 
 def test_the_infile_of_a_turned_clump_carries_its_turned_inertia() -> None:
