@@ -87,6 +87,8 @@ FIT_FLOOR = 0.1
 """The triangle is fitted to the profile above this fraction of the pile's peak (stones run out beyond)."""
 ROLLING_BOUNDS = (0.0, 2.0)
 FRICTION_BOUNDS = (10.0, 60.0)
+FRICTION_STEP = 15.0
+"""deg: the friction angle's side of Nelder-Mead's first simplex (downwards where upwards would pass the bound)."""
 ANGLE_SCALE, PACKING_SCALE = 1.0, 0.01
 """Objective scales with ``friction``: 1 deg of angle weighs as 0.01 of packing."""
 DEFAULT_TRIALS = 12
@@ -361,8 +363,10 @@ def calibrate(case: Case, target_angle: float = 40.0, friction: bool = False, ta
                             method="bounded", options={"xatol": 0.01, "maxiter": trials})
         else:
             x0 = np.array([max(case.contact.rolling_friction, 0.5), phi0])
-            # A first simplex wide enough to see past the piles' stone-scale noise.
-            simplex = np.array([x0, x0 + [0.5, 0.0], x0 + [0.0, 15.0]])
+            # A first simplex wide enough to see past the piles' stone-scale noise, inside the bounds (a vertex
+            # clipped onto a bound would leave it flat: the friction never varied).
+            turn = FRICTION_STEP if phi0 + FRICTION_STEP <= FRICTION_BOUNDS[1] else -FRICTION_STEP
+            simplex = np.array([x0, x0 + [0.5, 0.0], x0 + [0.0, turn]])
             minimize(lambda p: cost(trial(*p)), x0, method="Nelder-Mead",
                      bounds=[ROLLING_BOUNDS, FRICTION_BOUNDS],
                      options={"maxfev": trials, "initial_simplex": simplex, "xatol": 0.01, "fatol": 0.25})

@@ -194,3 +194,18 @@ def test_a_threshold_calibration_fits_the_friction_alone(tmp_path):
     assert all(t.rolling_friction == mu_r for t in result.trials)
     assert len({t.friction_angle for t in result.trials}) == 2
     assert all(cal.FRICTION_BOUNDS[0] <= t.friction_angle <= cal.FRICTION_BOUNDS[1] for t in result.trials)
+
+
+def test_the_first_simplex_turns_the_friction_down_near_its_bound(monkeypatch):
+    """A friction angle within 15 deg of the bound starts the fit downwards: a vertex clipped onto the bound would
+    leave the simplex flat in friction (the optimiser's set-up alone: the piles are replaced by a smooth surface)."""
+    case = small_case(enabled=False)
+    case = case.model_copy(update={"contact": case.contact.model_copy(update={"friction_angle": 52.71})})
+
+    def pile(case, rolling, friction, folder, stones):
+        angle = 20.0 + 20.0 * rolling + 0.2 * friction
+        return cal.Trial(rolling, friction, angle, angle, angle, 0.1, 0.85, True)
+
+    monkeypatch.setattr(cal, "run_trial", pile)
+    result = cal.calibrate(case, target_angle=40.0, friction=True, trials=3)
+    assert [t.friction_angle for t in result.trials] == pytest.approx([52.71, 52.71, 37.71])
