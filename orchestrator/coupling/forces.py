@@ -331,6 +331,11 @@ def izbash_speed(coefficient: float, diameter: float, rho_p: float, rho: float, 
     return coefficient * float(np.sqrt(2.0 * g * (rho_p / rho - 1.0) * diameter))
 
 
+def izbash_coefficient(speed: float, diameter: float, rho_p: float, rho: float, g: float = GRAVITY) -> float:
+    """Izbash's C of a threshold ``speed``: U_c / sqrt(2 g Delta D), the inverse of :func:`izbash_speed`."""
+    return speed / izbash_speed(1.0, diameter, rho_p, rho, g)
+
+
 def izbash_band(diameter: float, rho_p: float, rho: float, g: float = GRAVITY) -> tuple[float, float]:
     """(exposed, embedded) Izbash velocities C sqrt(2 g Delta D)."""
     return (izbash_speed(IZBASH_EXPOSED, diameter, rho_p, rho, g), izbash_speed(IZBASH_EMBEDDED, diameter, rho_p, rho, g))

@@ -66,7 +66,7 @@ from orchestrator.coupling.profile import mound_stones, nominal_diameter, state_
 from orchestrator.dem.job import reference_reduced_mass, turbulence_seed
 from orchestrator.dem.mound import build_mound, stone_radii
 from orchestrator.dem.properties import pair_tables
-from orchestrator.dem.threshold import Pocket, clump_threshold, izbash_coefficient
+from orchestrator.dem.threshold import Pocket, clump_threshold
 from orchestrator.dem.placement import stone_rows
 from orchestrator.flow.mesh import FlumeGrid
 from orchestrator.physics.relations import NOMINAL_PER_DIAMETER
@@ -221,13 +221,12 @@ def clump_threshold_coefficient(case: Case, rolling_friction: float, friction_an
                          reference_reduced_mass(mound))
     m = case.morison
     pocket = Pocket(mound.density, case.fluid.density, m.drag, m.lift, m.inertia, m.reference_height,
-                    mound.bed_radius, tables, case.dem_timestep, rolling=rolling_friction > 0, rest_time=REST_TIME,
-                    at_rest=REST_SPEED)
+                    mound.bed_radius, tables, case.dem_timestep, rest_time=REST_TIME, at_rest=REST_SPEED)
     seed = turbulence_seed(case.monte_carlo.seed, 0) if m.turbulence != "none" else None
     measured, balance = clump_threshold(folder, THRESHOLD_SHAPE, dn50, THRESHOLD_LAID, pocket, THRESHOLD_RATE, seed,
                                         THRESHOLD_SPAN)
     speed = THRESHOLD_SPAN[1] * balance if measured is None else measured
-    return izbash_coefficient(speed, dn50, mound.density, case.fluid.density)
+    return forces.izbash_coefficient(speed, dn50, mound.density, case.fluid.density)
 
 
 def with_contact(case: Case, rolling_friction: float, friction_angle: float) -> Case:

@@ -10,7 +10,6 @@ runs it with a case's own stones, contacts and forcing, to fit a mound of clumps
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,13 +46,17 @@ class Pocket:
     bed_radius: float
     tables: dict[str, np.ndarray]  # one contact class (orchestrator.dem.properties.pair_tables)
     dt: float
-    rolling: bool  # the contacts' rolling resistance on (the tables' ``rolling`` then acts)
     rest_time: float = 1.0  # s the dropped clump is given to come to rest
     at_rest: float = AT_REST  # m/s its fastest sphere may then move (rolling resistance, undamped, rocks it)
 
     @property
     def bed(self) -> np.ndarray:
         return 0.5 + self.bed_radius * BED_ROW
+
+    @property
+    def rolling(self) -> bool:
+        """The contacts' rolling resistance is on: the tables give one."""
+        return bool(np.max(self.tables["rolling"]) > 0)
 
 
 def ramped_current(path: Path, start: float, rate: float, duration: float, domain: Domain = POCKET_DOMAIN) -> Path:
@@ -155,12 +158,9 @@ def clump_threshold(folder: Path, shape: str, dn: float, turned: float, pocket: 
     bodies = Bodies.load(path)
     with np.load(result.states) as frames:
         t, xs = frames["t"], frames["x"][:, :, ::2]
-    moved = np.array([np.linalg.norm(bodies.centres(x)[0] - bodies.centres(xs[0])[0]) for x in xs])
+    rest = bodies.centres(xs[0])[0]
+    moved = np.array([np.linalg.norm(bodies.centres(x)[0] - rest) for x in xs])
     if not np.any(moved > MOVED):
         return None, predicted
     return start + rate * float(t[int(np.argmax(moved > MOVED))] - t[0]), predicted
 
-
-def izbash_coefficient(speed: float, dn: float, density: float, water: float) -> float:
-    """C of Izbash's U_c = C sqrt(2 g Delta D_n) for a threshold ``speed``."""
-    return speed / math.sqrt(2 * GRAVITY * (density / water - 1) * dn)

@@ -332,6 +332,7 @@ def contact_mass(distance: np.ndarray, radius: np.ndarray, volume: np.ndarray, i
     return np.minimum(normal, tangential / stiffness_ratio)
 
 
+@cache
 def table_contact_mass(stiffness_ratio: float) -> float:
     """The smallest :func:`contact_mass` over the table's shapes at D_n = 1 (per unit density; a clump of D_n
     scales it by D_n^3)."""

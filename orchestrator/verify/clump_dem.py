@@ -24,7 +24,7 @@ from orchestrator.coupling import forces
 from orchestrator.coupling.particles import ParticleState
 from orchestrator.coupling.bodies import Bodies
 from orchestrator.dem.job import Forcing, prepare_job, run_job
-from orchestrator.dem.threshold import Pocket, clump_state, clump_threshold, izbash_coefficient, shaped
+from orchestrator.dem.threshold import Pocket, clump_state, clump_threshold, shaped
 from orchestrator.physics import shapes
 from orchestrator.physics.relations import GRAVITY
 from orchestrator.verify import Figure, verification
@@ -70,11 +70,11 @@ def clump_settling(workdir: Path) -> Figure:
     return Figure.relative_error("clump-settling", measured, exact, 2, details)
 
 
-def pocket(bed_radius: float = BED_RADIUS, friction: float = FRICTION, dt: float = 2e-5) -> Pocket:
-    """The verifications' clump on a bed row: fixed coefficients, no rolling resistance (the shape holds it)."""
+def pocket() -> Pocket:
+    """The verification's clump on a bed row: fixed coefficients, no rolling resistance (the shape holds it)."""
     morison = Morison()
-    return Pocket(DENSITY, WATER, DRAG, morison.lift, morison.inertia, morison.reference_height, bed_radius,
-                  _tables(STIFFNESS, 0.3, friction, 1.0), dt, rolling=False)
+    return Pocket(DENSITY, WATER, DRAG, morison.lift, morison.inertia, morison.reference_height, BED_RADIUS,
+                  _tables(STIFFNESS, 0.3, FRICTION, 1.0), dt=2e-5)
 
 
 def clump_incipient_speed(folder: Path, shape: str = SHAPE, dn: float = DN, turned: float = LAID,
@@ -94,7 +94,7 @@ def clump_incipient_motion(workdir: Path) -> Figure:
     measured, predicted = clump_incipient_speed(_new_folder(workdir, "clump-incipient"))
     error = abs(measured / predicted - 1) * 100
     low, high = forces.izbash_band(DN, DENSITY, WATER)
-    coefficient = izbash_coefficient(measured, DN, DENSITY, WATER)
+    coefficient = forces.izbash_coefficient(measured, DN, DENSITY, WATER)
     details = (f"a {SHAPE} clump of D_n = {DN} m laid at {LAID} rad, at rest on a fixed row of r = {BED_RADIUS} m "
                f"spheres (friction {FRICTION}, no rolling resistance), C_D = {DRAG}, C_L = {Morison().lift}, current "
                f"rising 0.01 m/s^2:\nthreshold {measured:.4f} m/s vs moment balance {predicted:.4f} m/s "
