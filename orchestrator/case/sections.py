@@ -295,8 +295,10 @@ class Morison(Section):
     flow is sampled: ``exposure`` (the flow above the mound surface for surface stones, the pore flow for
     buried ones, orchestrator.coupling.forces) or ``centre`` (the pore flow at every stone's centre)."""
 
-    drag: Annotated[float, Field(gt=0, le=100)] = Field(0.5, description="drag coefficient C_D (eq. 7; also the "
-                                                                          "porous flow's, eq. 2-5)")
+    drag: Annotated[float, Field(gt=0, le=100)] = Field(0.5, description="drag coefficient C_D of a sphere (eq. 7; "
+                                                                          "a clump's is a stone's, "
+                                                                          "physics.shapes.STONE_DRAG times it; also "
+                                                                          "the porous flow's, eq. 2-5)")
     inertia: Annotated[float, Field(ge=0, le=100)] = Field(1.5, description="inertia coefficient C_M (eq. 8; also the "
                                                                               "porous flow's)")
     lift: Annotated[float, Field(ge=0, le=100)] = Field(LIFT_COEFFICIENT, description="lift coefficient C_L (eq. 9), "

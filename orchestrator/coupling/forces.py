@@ -61,7 +61,7 @@ def volume(radius: np.ndarray) -> np.ndarray:
     return 4.0 / 3.0 * np.pi * np.asarray(radius) ** 3
 
 
-def drag_force(rho: float, area: np.ndarray, c_d: float, u_rel: np.ndarray) -> np.ndarray:
+def drag_force(rho: float, area: np.ndarray, c_d: float | np.ndarray, u_rel: np.ndarray) -> np.ndarray:
     """Eq. 7: F_d = 1/2 rho A C_D U_D |U_D|, U_D the fluid velocity relative to the particle, (n, 2)."""
     speed = np.sqrt(np.einsum("ij,ij->i", u_rel, u_rel))
     return (0.5 * rho * c_d * area * speed)[:, None] * u_rel
@@ -122,10 +122,12 @@ def morison_force(
 
 
 def body_force(area: np.ndarray, vol: np.ndarray, velocity: np.ndarray, fluid_u: np.ndarray, fluid_dudt: np.ndarray,
-               alpha: np.ndarray, rho: float, rho_p: float, c_d: float, c_m: float, c_l: float | np.ndarray,
+               alpha: np.ndarray, rho: float, rho_p: float, c_d: float | np.ndarray, c_m: float,
+               c_l: float | np.ndarray,
                g: float = GRAVITY, submerged: np.ndarray | None = None) -> np.ndarray:
     """:func:`morison_force` on bodies of any shape: drag and lift (eq. 7, 9) on the area ``area`` projected normal
-    to the relative flow, inertia and buoyant weight (eq. 8, 29) on the volume ``vol``, (n, 2)."""
+    to the relative flow, inertia and buoyant weight (eq. 8, 29) on the volume ``vol``, (n, 2); ``c_d`` one for all
+    or one per body."""
     u_rel = fluid_u - velocity
     wave = (drag_force(rho, area, c_d, u_rel) + inertia_force(rho, vol, c_m, fluid_dudt)
             + lift_force(rho, area, c_l, u_rel))

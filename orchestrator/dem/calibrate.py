@@ -63,7 +63,7 @@ from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
 from orchestrator.coupling.bodies import Bodies
 from orchestrator.coupling.cell_areas import solid_fraction, union_cell_areas
 from orchestrator.coupling.profile import mound_stones, nominal_diameter, state_profile
-from orchestrator.dem.job import reference_reduced_mass, turbulence_seed
+from orchestrator.dem.job import clump_drag, reference_reduced_mass, turbulence_seed
 from orchestrator.dem.mound import build_mound, stone_radii
 from orchestrator.dem.properties import pair_tables
 from orchestrator.dem.threshold import Pocket, clump_threshold
@@ -220,7 +220,7 @@ def clump_threshold_coefficient(case: Case, rolling_friction: float, friction_an
     tables = pair_tables(np.array([contact.stiffness]), np.array([friction_angle]), contact,
                          reference_reduced_mass(mound))
     m = case.morison
-    pocket = Pocket(mound.density, case.fluid.density, m.drag, m.lift, m.inertia, m.reference_height,
+    pocket = Pocket(mound.density, case.fluid.density, clump_drag(case), m.lift, m.inertia, m.reference_height,
                     mound.bed_radius, tables, case.dem_timestep, rest_time=REST_TIME, at_rest=REST_SPEED)
     seed = turbulence_seed(case.monte_carlo.seed, 0) if m.turbulence != "none" else None
     measured, balance = clump_threshold(folder, THRESHOLD_SHAPE, dn50, THRESHOLD_LAID, pocket, THRESHOLD_RATE, seed,

@@ -265,7 +265,8 @@ class _Child:
                                bodies.flow_area(turn, np.arctan2(relative[lone.size:, 1], relative[lone.size:, 0]))])
         vol = np.concatenate([forces.volume(radius[lone]), bodies.volume])
         c_l = f.c_l * (e if self.outline is not None else np.ones(len(points)))
-        force = forces.body_force(area, vol, moving, u, dudt, alpha, f.rho, f.rho_p, f.c_d, f.c_m, c_l, f.g,
+        c_d = np.r_[np.full(lone.size, f.c_d), np.full(centre.shape[0], f.c_d if f.body_c_d is None else f.body_c_d)]
+        force = forces.body_force(area, vol, moving, u, dudt, alpha, f.rho, f.rho_p, c_d, f.c_m, c_l, f.g,
                                   submerged=submerged)
         per_atom = bodies.spread(force[lone.size:])
         per_atom[lone] = force[:lone.size]

@@ -45,6 +45,7 @@ from orchestrator.coupling.bodies import LONE, Bodies, bodies_path
 from orchestrator.dem.liggghts import SCREEN
 from orchestrator.dem.properties import pair_tables
 from orchestrator.physics.relations import sphere_mass
+from orchestrator.physics.shapes import STONE_DRAG
 from orchestrator.runtime.environment import SolverError, log_tail, mpi_prefix, run_logged
 
 TEMPLATES = shipped("templates") / "liggghts"
@@ -66,6 +67,7 @@ class Forcing(BaseModel):
     rho: float = 1000.0
     rho_p: float = 2650.0
     c_d: float = 0.5
+    body_c_d: float | None = None  # C_D of the rigid clumps (``bodies``); None: c_d, as the spheres'
     c_m: float = 1.5
     c_l: float = 0.0
     g: float = 9.81
@@ -299,8 +301,16 @@ def case_forcing(case: Case, kinematics: Path | None, join: Join | None = None, 
     if case.morison.turbulence != "none":
         joined["turbulence_seed"] = turbulence_seed(case.monte_carlo.seed, stage)
     return Forcing(mode="water", kinematics=None if kinematics is None else str(kinematics), rho=case.fluid.density,
-                   rho_p=case.mound.density, c_d=case.morison.drag, c_m=case.morison.inertia, c_l=case.morison.lift,
-                   sampling=case.morison.sampling, reference_height=case.morison.reference_height, **joined)
+                   rho_p=case.mound.density, c_d=case.morison.drag, body_c_d=clump_drag(case), c_m=case.morison.inertia,
+                   c_l=case.morison.lift, sampling=case.morison.sampling,
+                   reference_height=case.morison.reference_height, **joined)
+
+
+def clump_drag(case: Case) -> float | None:
+    """C_D of the case's clumps: ``morison.drag`` (a sphere's) times a stone's drag over a sphere's
+    (:data:`orchestrator.physics.shapes.STONE_DRAG`); None for a mound of spheres."""
+    assert case.mound is not None
+    return case.morison.drag * STONE_DRAG if case.mound.shape == "clump" else None
 
 
 def turbulence_seed(seed: int, stage: int) -> int:

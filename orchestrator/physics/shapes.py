@@ -61,6 +61,12 @@ SHAPES: dict[str, Shape] = {
 }
 """Quarry-stone clumps, 2-6 spheres each, elongation L/T 1.5-2.5 (tests hold them to it)."""
 
+STONE_DRAG = 0.91 / 0.76
+"""A stone's drag coefficient over a sphere's, on the area each projects normal to the flow: Schmeeckle, Nelson &
+Shreve (2007) measured C_D = 0.91 on average over seven natural particles and 0.76 over spheres, near the bed of one
+flume by one method (cubes 1.36). A clump is a rounded stand-in for quarry stone, so it takes the natural
+particles' ratio, not the cubes'."""
+
 
 def lens_volume(r1: float, r2: float, d: float) -> float:
     """Volume of the union of two spheres at centre distance d: V = 4/3 pi (r1^3 + r2^3) - V_lens, with the lens

@@ -44,11 +44,12 @@ LAID = 0.0
 spheres, its centre of mass between them)."""
 
 
-def clump_settling_velocity(folder: Path, dt: float = 1e-4) -> tuple[float, float, float]:
-    """(measured terminal velocity, closed form, the clump's turn at the end in rad)."""
+def clump_settling_velocity(folder: Path, dt: float = 1e-4, drag: float = DRAG) -> tuple[float, float, float]:
+    """(measured terminal velocity, closed form, the clump's turn at the end in rad) of the clump with drag
+    coefficient ``drag`` (the spheres' stays DRAG)."""
     centres, radii = shaped(SHAPE, DN, TURNED, (0.5, 1.8))
     state, path = clump_state(folder, centres, radii)
-    forcing = Forcing(mode="water", rho=WATER, rho_p=DENSITY, c_d=DRAG, bodies=str(path))
+    forcing = Forcing(mode="water", rho=WATER, rho_p=DENSITY, c_d=DRAG, body_c_d=drag, bodies=str(path))
     job = prepare_job(folder, state, _tables(STIFFNESS, 0.3, 0.5, 1.0), DOMAIN, dt=dt, duration=1.0,
                       forcing=forcing, coupling_interval=10)
     result = run_job(job, folder, label="clump settling", show_progress=False)
@@ -57,7 +58,7 @@ def clump_settling_velocity(folder: Path, dt: float = 1e-4) -> tuple[float, floa
     _, velocity, turn = bodies.state(final.x[:, ::2], final.v[:, ::2])
     body = shapes.rigid_body(centres, radii)
     area = shapes.projected_area(centres, radii, math.pi / 2)
-    exact = math.sqrt(2 * (DENSITY - WATER) * GRAVITY * body.volume / (WATER * DRAG * area))
+    exact = math.sqrt(2 * (DENSITY - WATER) * GRAVITY * body.volume / (WATER * drag * area))
     return -float(velocity[0, 1]), exact, float(turn[0])
 
 

@@ -9,6 +9,7 @@ import pytest
 from orchestrator.case.config import CaseError, parse_case
 from orchestrator.coupling.particles import FLAG_MOUND, ParticleState
 from orchestrator.coupling.bodies import LONE, Bodies
+from orchestrator.dem.job import case_forcing
 from orchestrator.dem.mound import SLOPE_TOLERANCE, build_mound, initial_clumps, trim
 from orchestrator.physics import shapes
 from tests.dem.test_mound import small_case
@@ -111,3 +112,13 @@ def test_a_wave_stage_moves_a_mound_of_clumps_and_a_second_continues_it(tmp_path
         now, then = end.x[rows][:, ::2], built.x[rows][:, ::2]
         gaps = np.linalg.norm(now[:, None] - now[None], axis=2) - np.linalg.norm(then[:, None] - then[None], axis=2)
         assert np.abs(gaps).max() < 1e-9
+
+
+def test_clumps_are_forced_with_a_stones_drag_and_spheres_with_the_cases():
+    """A clump's C_D is a stone's (shapes.STONE_DRAG times morison.drag); a mound of spheres has no clump drag, so
+    its forcing is what it was."""
+    clumps, spheres = clump_case(), small_case()
+    assert case_forcing(clumps, None).body_c_d == pytest.approx(clumps.morison.drag * shapes.STONE_DRAG)
+    assert case_forcing(clumps, None).c_d == clumps.morison.drag
+    assert case_forcing(spheres, None).body_c_d is None
+    assert "body_c_d" not in case_forcing(spheres, None).model_dump(exclude_defaults=True)

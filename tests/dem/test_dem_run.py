@@ -17,6 +17,7 @@ from orchestrator.runtime.environment import SolverError
 from orchestrator.verify import registry
 from orchestrator.coupling.bodies import clump_bodies
 from orchestrator.dem.threshold import shaped
+from orchestrator.physics.shapes import STONE_DRAG
 from orchestrator.verify.clump_dem import clump_settling_velocity
 from orchestrator.verify.dem import DOMAIN, _state, _tables, current_force, incipient_speed
 
@@ -43,6 +44,16 @@ def test_a_falling_clump_does_not_turn(tmp_path):
     measured, exact, turn = clump_settling_velocity(tmp_path)
     assert measured == pytest.approx(exact, rel=0.02)
     assert abs(turn) < 1e-6
+
+
+def test_a_clump_falls_at_the_terminal_velocity_of_a_stones_drag(tmp_path):
+    """A clump takes its own drag coefficient (a stone's, STONE_DRAG times a sphere's), not the spheres' C_D of the
+    same job: at the spheres' it would fall sqrt(STONE_DRAG) ~ 9 % faster."""
+    drag = 0.5 * STONE_DRAG
+    measured, exact, _ = clump_settling_velocity(tmp_path, drag=drag)
+    assert measured == pytest.approx(exact, rel=0.02)
+    spheres_drag, _, _ = clump_settling_velocity(tmp_path / "spheres")
+    assert measured / spheres_drag == pytest.approx(STONE_DRAG**-0.5, rel=0.02)
 
 
 def test_superficial_export_drives_the_pore_velocity(tmp_path):
