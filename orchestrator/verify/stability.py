@@ -91,11 +91,11 @@ STARTED = 1.0
 PICTURES = Path(__file__).resolve().parents[2] / "docs" / "images"
 SHAPES: dict[str, dict[str, dict[str, object]]] = {
     "sphere": {},
-    "clump": {"mound": {"shape": "clump"}, "contact": {"rolling_friction": 0.5, "friction_angle": 37.71}},
+    "clump": {"mound": {"shape": "clump"}, "contact": {"rolling_friction": 0.4531, "friction_angle": 42.078}},
 }
 """What each stone shape changes in the case. The clumps' contacts are the best trial of ``vofdem calibrate`` on
 cases/stability with ``mound.shape = "clump"``, fitted to quarry stone's 40 deg angle of repose and the centre of
-Izbash's band at once (``--threshold 1.016``; docs/method/shapes.md)."""
+Izbash's band at once (``--threshold 1.016``), the clumps with a stone's drag coefficient (docs/method/shapes.md)."""
 
 
 @dataclass(frozen=True)
