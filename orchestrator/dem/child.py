@@ -121,6 +121,9 @@ class _Child:
             self.lone = np.flatnonzero((self.bodies.body == LONE) & moving)
             self.clump_ids = np.arange(1, self.bodies.count + 1)
             self.clump_dn = np.cbrt(self.bodies.volume)
+            # the lone spheres' C_D, then the clumps' (a stone's), in the order clump_forces stacks them
+            clumps_c_d = job.forcing.c_d if job.forcing.body_c_d is None else job.forcing.body_c_d
+            self.c_d = np.r_[np.full(self.lone.size, job.forcing.c_d), np.full(self.bodies.count, clumps_c_d)]
         self._rows: _Rows | None = None
         self.run_seconds = 0.0  # inside LIGGGHTS' run commands, the force callbacks included
         self.outline = None
@@ -265,8 +268,7 @@ class _Child:
                                bodies.flow_area(turn, np.arctan2(relative[lone.size:, 1], relative[lone.size:, 0]))])
         vol = np.concatenate([forces.volume(radius[lone]), bodies.volume])
         c_l = f.c_l * (e if self.outline is not None else np.ones(len(points)))
-        c_d = np.r_[np.full(lone.size, f.c_d), np.full(centre.shape[0], f.c_d if f.body_c_d is None else f.body_c_d)]
-        force = forces.body_force(area, vol, moving, u, dudt, alpha, f.rho, f.rho_p, c_d, f.c_m, c_l, f.g,
+        force = forces.body_force(area, vol, moving, u, dudt, alpha, f.rho, f.rho_p, self.c_d, f.c_m, c_l, f.g,
                                   submerged=submerged)
         per_atom = bodies.spread(force[lone.size:])
         per_atom[lone] = force[:lone.size]
