@@ -34,8 +34,11 @@ if [ ! -x "$venv/bin/vofdem" ] || { [ "$have" != "$want" ] && [ "$have" != "${wa
   # The build's own chatter (setuptools lists the shipped cases' folders as would-be packages) goes to a
   # log, shown only when the install fails.
   log="$venv/install.log"
-  if ! { "$venv/bin/pip" install -q --upgrade pip && "$venv/bin/pip" install -q -e "$here$extras"; } >"$log" 2>&1; then
-    echo "vofdem setup: pip install failed; the end of $log:" >&2
+  # uv resolves and installs the dependencies in a few seconds where pip took half a minute, most of a set-up
+  # whose solvers are already installed; --native-tls: the machine's certificates, as pip uses.
+  if ! { "$venv/bin/pip" install -q uv &&
+         "$venv/bin/uv" pip install -q --native-tls --python "$venv/bin/python" -e "$here$extras"; } >"$log" 2>&1; then
+    echo "vofdem setup: installing the Python packages failed; the end of $log:" >&2
     tail -n 40 "$log" >&2
     exit 1
   fi
