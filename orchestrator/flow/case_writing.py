@@ -8,8 +8,8 @@ Public API
     cell thickness n W with ``flume.porosity_model = "geometric"``, plain W with ``"drag-only"``), its
     cellZones (porosity classes ``porous0..``, sponge steps ``sponge0..``), the fvOptions (mound drag
     and C_M inertia from :mod:`orchestrator.flow.resistance`, sponge damping), the still water, the two
-    sampling function objects (``kinematics``: U and alpha on :func:`export_grid`; ``surface``: alpha
-    columns of the gauges), ``case.foam``, ``porosity.npy`` and ``vofdem_case.json`` (the decisions and
+    probes function objects (``kinematics``: U and alpha at the cell centres around :func:`export_grid`'s
+    grid; ``surface``: alpha columns of the gauges; their locations in ``system/probes.<name>``), ``case.foam``, ``porosity.npy`` and ``vofdem_case.json`` (the decisions and
     the sampling grids, read back by :mod:`orchestrator.flow.wave_run` and :mod:`orchestrator.flow.field_export`).
     ``porosity`` is the volume porosity per flume cell, shape ``(nz, nx)`` of ``FlumeGrid.from_flume``
     (row 0 at the bed, ``ravel()`` in OpenFOAM's cell order); without it the mound trapezoid of
@@ -26,7 +26,7 @@ Public API
     ``system/decomposeParDict``'s ``ranks`` slabs along the flume: the case's ``resources.openfoam_ranks``
     when written, the run's ranks when :func:`orchestrator.flow.wave_run.run_wave_case` decomposes it.
 ``export_grid(case, grid) -> ExportGrid``, ``mound_d50(mound) -> float``
-    The sampling points; the mass-weighted stone diameter (default ``porous.d50``).
+    The probes' points and the export grid; the mass-weighted stone diameter (default ``porous.d50``).
 
 Geometry: x along the flume from the inlet (x = 0), z up from the bed, the flume one cell thick in y
 (centred on y = 0). alpha.water is written per cell as the fraction of the cell below z = h, so every
@@ -126,6 +126,7 @@ class WaveCase:
     z_edges: list[float]
     sample_x: list[float]
     sample_z: list[float]
+    probe_z: list[float]
     gauge_x: list[float]
     gauge_z: list[float]
     velocity: str
@@ -185,6 +186,7 @@ def write_wave_case(case: Case, case_dir: Path, porosity: np.ndarray | None = No
         z_edges=grid.z.tolist(),
         sample_x=sampling.x.tolist(),
         sample_z=sampling.z.tolist(),
+        probe_z=sampling.probe_z.tolist(),
         gauge_x=sampling.gauge_x.tolist(),
         gauge_z=sampling.gauge_z.tolist(),
         velocity="pore" if geometric else "superficial",
@@ -197,36 +199,42 @@ def write_wave_case(case: Case, case_dir: Path, porosity: np.ndarray | None = No
 
 @dataclass(frozen=True)
 class ExportGrid:
-    """Where the run is sampled: the kinematics grid x * z and the surface gauges gauge_x * gauge_z."""
+    """Where the run is sampled and onto which grid the export puts it.
+
+    The probes read the cells' own values at cell centres: the kinematics at x * probe_z, the surface gauges
+    at gauge_x * gauge_z (whole columns of cells). The export interpolates the kinematics linearly in z onto
+    the equally spaced heights z that the DEM's trilinear lookup needs.
+    """
 
     x: np.ndarray
     z: np.ndarray
+    probe_z: np.ndarray
     gauge_x: np.ndarray
     gauge_z: np.ndarray
 
 
 def export_grid(case: Case, grid: FlumeGrid) -> ExportGrid:
-    """The regular sampling points of a case (all equally spaced, so arraySets can hold them).
+    """The sampling points of a case and the regular export grid.
 
-    Heights: as many equally spaced heights as z cells on a uniform z grid (the cell centres, where
-    cellPoint interpolation returns the cells' own values); on a graded one (``flume.z_grading``) spaced no
-    wider than its finest cells, those at the surface. Kinematics: the cell centres along x over
-    the whole flume; with a mound only over its footprint +- ``MOUND_MARGIN`` mound heights, and up to
-    h + H (the DEM needs no more, and the whole flume at 0.01 s would be gigabytes). Surface gauges:
-    full columns every ``stride`` cells along the whole flume, at most ``MAX_GAUGES`` of them.
+    Export heights: as many equally spaced heights as z cells on a uniform z grid (the cell centres); on a
+    graded one (``flume.z_grading``) spaced no wider than its finest cells, those at the surface. Kinematics:
+    the cell centres along x over the whole flume; with a mound only over its footprint +- ``MOUND_MARGIN``
+    mound heights, and up to h + H (the DEM needs no more, and the whole flume at 0.01 s would be gigabytes);
+    probed at the cell centres from the bed to the first above the highest export height. Surface gauges:
+    full columns of cells every ``stride`` cells along the whole flume, at most ``MAX_GAUGES`` of them.
     """
     span = grid.z[-1] - grid.z[0]
     count = grid.nz if case.flume.z_grading == 1 else math.ceil(span / grid.dz.min())
     heights = grid.z[0] + (np.arange(count) + 0.5) * span / count
     columns = np.arange(grid.nx)
-    rows = np.arange(count)
     if case.mound is not None:
         margin = MOUND_MARGIN * case.mound.height
         lo, hi = case.mound.toe - margin, case.mound.trapezoid.heel + margin
         columns = columns[(grid.xc >= lo) & (grid.xc <= hi)]
-        rows = rows[heights <= case.flume.depth + case.waves.height + grid.dz.max()]
+        heights = heights[heights <= case.flume.depth + case.waves.height + grid.dz.max()]
+    rows = min(int(np.searchsorted(grid.zc, heights[-1])) + 1, grid.nz)
     stride = max(1, math.ceil(grid.nx / MAX_GAUGES))
-    return ExportGrid(grid.xc[columns], heights[rows], grid.xc[::stride], heights)
+    return ExportGrid(grid.xc[columns], heights, grid.zc[:rows], grid.xc[::stride], grid.zc)
 
 
 MAX_GAUGES = 250
@@ -322,7 +330,7 @@ def _set_control(case: Case, case_dir: Path, sampling: ExportGrid) -> None:
     end = case.wave_time
     interval = case.stages.export_interval
     control["endTime"] = end
-    # full fields about once per wave period (ParaView; the kinematics come from the sampling set),
+    # full fields about once per wave period (ParaView; the kinematics come from the probes),
     # spaced so that the end time is written too
     control["writeInterval"] = end / max(1, round(end / max(case.waves.period, interval)))
     control["maxCo"] = case.flume.max_cell_courant
@@ -330,24 +338,23 @@ def _set_control(case: Case, case_dir: Path, sampling: ExportGrid) -> None:
     control["maxDeltaT"] = interval
     control["functions"] = {
         name: {
-            "type": "sets",
+            # probes read the cells' own values; sets interpolating at the same points cost a demo wave run
+            # a third more wall time than probes did
+            "type": "probes",
             "libs": ["sampling"],
             # adjustableRunTime makes the time step land on every sampling time exactly
             "writeControl": "adjustableRunTime",
             "writeInterval": interval,
             "timeStart": start,
-            "interpolationScheme": "cellPoint",
-            "setFormat": "raw",
             "fields": fields,
-            # v1912 reads sets only as a list of (name, dict) pairs
-            "sets": [(SET_NAME, _array_set(x, z, case.flume.thickness))],
+            "#include": f'"{_write_probe_locations(case_dir, name, x, z)}"',
         }
         for name, fields, x, z, start in (
-            # the record is made of full waves only, from the frame before them on (field_export); the two
-            # sets took ~16 % of a serial demo wave run (perf), and the grid's frames before that are never read
-            (KINEMATICS_SET, ["U", "alpha.water"], sampling.x, sampling.z, _record_sampling_start(case)),
+            # the record is made of full waves only, from the frame before them on (field_export); the
+            # grid's frames before that are never read
+            (KINEMATICS_PROBES, ["U", "alpha.water"], sampling.x, sampling.probe_z, _record_sampling_start(case)),
             # the gauges record the whole run, arrival and ramp included
-            (SURFACE_SET, ["alpha.water"], sampling.gauge_x, sampling.gauge_z, 0.0),
+            (SURFACE_PROBES, ["alpha.water"], sampling.gauge_x, sampling.gauge_z, 0.0),
         )
     }
     set_decomposition(case_dir, case.resources.openfoam_ranks)
@@ -404,29 +411,22 @@ def set_solver(case_dir: Path, solver: Solver) -> None:
             alpha[key] = value
 
 
-def _array_set(xs: np.ndarray, zs: np.ndarray, thickness: float) -> dict:
-    """A regular ``array`` set on the points xs x {0} x zs (both equally spaced).
-
-    v1912's arraySet puts n points at origin + i span / (n + 1), i = 1..n: origin = first - step and
-    span = (n + 1) step give the wanted points (y: one point at the flume's centre plane y = 0).
-    """
-    dx = xs[1] - xs[0] if xs.size > 1 else 1.0
-    dz = zs[1] - zs[0] if zs.size > 1 else 1.0
-    return {
-        "type": "array",
-        "axis": "xyz",
-        "origin": [xs[0] - dx, -thickness / 2, zs[0] - dz],
-        "rotation": {"type": "axes", "e1": [1.0, 0.0, 0.0], "e2": [0.0, 1.0, 0.0]},
-        "pointsDensity": [xs.size, 1, zs.size],
-        "spanBox": [(xs.size + 1) * dx, thickness, (zs.size + 1) * dz],
-    }
+def _write_probe_locations(case_dir: Path, name: str, xs: np.ndarray, zs: np.ndarray) -> str:
+    """``system/probes.<name>``: the ``probeLocations`` of xs x {0} x zs in the flume's centre plane, row by
+    row (z outer, x inner), for the controlDict's function object to include. Written as text because
+    foamlib parses a controlDict holding thousands of vectors slowly, at every later read."""
+    points = "\n".join(f"({x!r} 0 {z!r})" for z in zs.tolist() for x in xs.tolist())
+    path = case_dir / "system" / f"{PROBES_FILE}.{name}"
+    path.write_text(f"probeLocations\n(\n{points}\n);\n")
+    return path.name
 
 
-KINEMATICS_SET = "kinematics"
-"""Function object sampling U and alpha.water (output: postProcessing/kinematics/<time>/grid_*.xy)."""
-SURFACE_SET = "surface"
-"""Function object sampling the alpha.water columns of the surface gauges."""
-SET_NAME = "grid"
+PROBES_FILE = "probes"
+"""Prefix of the files in system/ that hold each probes function object's locations."""
+KINEMATICS_PROBES = "kinematics"
+"""Function object probing U and alpha.water (output: postProcessing/kinematics/<start time>/<field>)."""
+SURFACE_PROBES = "surface"
+"""Function object probing the alpha.water columns of the surface gauges."""
 
 
 def mound_d50(mound: Mound) -> float:

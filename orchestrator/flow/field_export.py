@@ -3,7 +3,7 @@
 Public API
 ----------
 ``export_kinematics(case_dir, case, out_path) -> Kinematics``
-    Read the sampling function objects' output (``postProcessing/{kinematics,surface}/<t>/grid_*.xy``,
+    Read the probes' output (``postProcessing/{kinematics,surface}/<start time>/<field>``,
     written at every ``stages.export_interval`` by the case of
     :func:`orchestrator.flow.case_writing.write_wave_case`: the grid from the frame before full waves on, the
     gauges over the whole run), assemble the arrays of
@@ -19,14 +19,20 @@ Public API
     The mean period made exactly periodic (its remaining drift taken out linearly, and reported).
 ``record_continuity(U, alpha) -> float``
     The jump between the record's last and first frames, relative to its largest speed.
-``surface_elevation(alpha, z) -> ndarray``
-    eta(x, t) from the water fraction of each grid column.
+``surface_elevation(alpha, dz, depth) -> ndarray``
+    eta(x, t) from the water fraction of each column of cells.
+``read_probes(path, count, width) -> (t, values)``
+    One probes output file of OpenFOAM.
+``onto_heights(values, z_from, z) -> ndarray``
+    Cell-centre values interpolated linearly onto the export's equally spaced heights.
 ``time_derivative(U, t) -> ndarray``
     dU/dt by central differences in time.
 
 U is the cell velocity of the wave model: the pore velocity with the geometric porosity (the
 staircase mesh's cells hold only the pores), the superficial velocity with ``porosity_model =
-"drag-only"``; ``Kinematics.velocity`` says which. Porosity at a grid point is that of the cell it
+"drag-only"``; ``Kinematics.velocity`` says which. The probes read the cells' own values at their centres; U
+and alpha are interpolated linearly in z from those onto the export's equally spaced heights (the same values
+where the cells are uniform, whose centres are those heights). Porosity at a grid point is that of the cell it
 lies in.
 """
 
@@ -34,26 +40,39 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import io
+
 import numpy as np
 import pandas as pd
 
 from orchestrator.case.config import Case
-from orchestrator.flow.case_writing import KINEMATICS_SET, POROSITY_FILE, SET_NAME, SURFACE_SET, WaveCase
+from orchestrator.flow.case_writing import KINEMATICS_PROBES, POROSITY_FILE, SURFACE_PROBES, WaveCase
 from orchestrator.flow.kinematics import Kinematics
 
 TIME_TOLERANCE = 1e-6
 """Relative tolerance on the spacing of the sampling times (they are written at exact multiples)."""
 
 
-def surface_elevation(alpha: np.ndarray, z: np.ndarray, depth: float) -> np.ndarray:
-    """eta = sum_k alpha_k dz_k - h over each column (alpha shaped (..., nz, nx)), z regular.
+def surface_elevation(alpha: np.ndarray, dz: np.ndarray, depth: float) -> np.ndarray:
+    """eta = sum_k alpha_k dz_k - h over each column of cells (alpha shaped (..., nz, nx), dz (nz,)).
 
-    The grid's heights are equally spaced cell centres from the bed to the top, so each sample stands
-    for a slab of height dz and the sum is the water depth of the column (exact on a uniform mesh,
-    where the samples are the cells' own values).
+    The gauges probe every cell of a column at its centre, so the sum is the water depth of the column, the
+    volume of fluid itself.
     """
-    dz = float(z[1] - z[0]) if z.size > 1 else 2 * float(z[0])
-    return np.clip(alpha, 0.0, 1.0).sum(axis=-2) * dz - depth
+    return np.tensordot(np.clip(alpha, 0.0, 1.0), dz, axes=([-2], [0])) - depth
+
+
+def onto_heights(values: np.ndarray, z_from: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """``values`` (nt, n_from, ...) at the heights ``z_from`` interpolated linearly onto ``z`` (axis 1).
+
+    Held at the end values beyond ``z_from``. A height equal to one of ``z_from`` takes its value exactly.
+    """
+    if z_from.size == 1:
+        return np.repeat(values, z.size, axis=1)
+    i = np.clip(np.searchsorted(z_from, z) - 1, 0, z_from.size - 2)
+    w = np.clip((z - z_from[i]) / (z_from[i + 1] - z_from[i]), 0.0, 1.0)
+    w = w.reshape(-1, *([1] * (values.ndim - 2)))
+    return values[:, i] * (1.0 - w) + values[:, i + 1] * w
 
 
 def time_derivative(U: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -127,75 +146,70 @@ def record_continuity(U: np.ndarray, alpha: np.ndarray) -> float:
     return jump / max(speed, 1e-12)
 
 
-def _sampled_times(root: Path, interval: float) -> list[tuple[float, Path]]:
-    if not root.is_dir():
-        raise FileNotFoundError(f"{root}: no sampled fields (did the wave run finish?)")
-    times = []
-    for folder in root.iterdir():
-        try:
-            times.append((float(folder.name), folder))
-        except ValueError:
-            continue
-    times.sort()
-    if len(times) < 2:
-        raise FileNotFoundError(f"{root}: fewer than two sampled times")
-    steps = np.diff([t for t, _ in times])
-    if np.max(np.abs(steps - interval)) > TIME_TOLERANCE * max(1.0, times[-1][0]):
-        raise ValueError(f"{root}: sampled times are not every {interval} s (steps {steps.min():.6g} .. {steps.max():.6g} s)")
-    return times
-
-
-def _read_set(path: Path, xs: np.ndarray, zs: np.ndarray, width: int) -> np.ndarray:
-    """One raw set file (columns x y z values...) onto the grid xs * zs, shape (nz, nx, width)."""
+def read_probes(path: Path, count: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """One probes file of OpenFOAM (``# Probe`` header lines, then ``time value ...`` rows, vectors in
+    parentheses): its times (nt,) and values (nt, count, width). A probe OpenFOAM did not find in any cell, a
+    short or empty file is an error naming the file (never NaN in the record)."""
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: missing sampled field")
-    # pandas' C parser reads these sets ~2x faster than np.fromstring (the demo's 850 set files: 4.9 s of it)
+        raise FileNotFoundError(f"{path}: missing probed field (did the wave run finish?)")
+    text = path.read_text()
+    missed = text.count("# Not Found")
+    if missed:
+        raise ValueError(f"{path}: {missed} of {count} probes lie in no cell of the mesh")
+    # pandas' C parser reads the probes' rows ~2x faster than np.fromstring; parentheses become spaces
     try:
-        data = pd.read_csv(path, sep=r"\s+", header=None, dtype=np.float64, engine="c").to_numpy()
+        data = pd.read_csv(io.StringIO(text.translate(_PARENTHESES)), sep=r"\s+", header=None, comment="#",
+                           dtype=np.float64, engine="c").to_numpy()
     except pd.errors.EmptyDataError:
-        raise ValueError(f"{path}: an empty sampled field (the wave run was cut short?)") from None
-    if data.shape[1] != 3 + width:
-        raise ValueError(f"{path}: {data.shape[1]} columns, expected x y z and {width} value(s)")
-    ix = np.rint((data[:, 0] - xs[0]) / _spacing(xs)).astype(int)
-    iz = np.rint((data[:, 2] - zs[0]) / _spacing(zs)).astype(int)
-    out = np.full((zs.size, xs.size, width), np.nan)
-    inside = (ix >= 0) & (ix < xs.size) & (iz >= 0) & (iz < zs.size)
-    out[iz[inside], ix[inside]] = data[inside, 3:]
-    if np.isnan(out).any():
-        raise ValueError(f"{path}: {int(np.isnan(out[..., 0]).sum())} of {xs.size * zs.size} grid points not sampled")
-    return out
+        raise ValueError(f"{path}: an empty probed field (the wave run was cut short?)") from None
+    if data.shape[1] != 1 + count * width:
+        raise ValueError(f"{path}: {data.shape[1] - 1} values a row, expected {count} probes of {width}")
+    return data[:, 0], data[:, 1:].reshape(-1, count, width)
 
 
-def _spacing(a: np.ndarray) -> float:
-    return float(a[1] - a[0]) if a.size > 1 else 1.0
+_PARENTHESES = str.maketrans("()", "  ")
 
 
-def _series(times: list[tuple[float, Path]], field: str, xs: np.ndarray, zs: np.ndarray, width: int) -> np.ndarray:
-    return np.stack([_read_set(folder / f"{SET_NAME}_{field}.xy", xs, zs, width) for _, folder in times])
+def _probed(root: Path, name: str, field: str, shape: tuple[int, int], width: int,
+            interval: float) -> tuple[np.ndarray, np.ndarray]:
+    """A probes function object's field: times (checked every ``interval``) and values (nt, nz, nx, width)."""
+    folder = root / name
+    starts = sorted(folder.iterdir()) if folder.is_dir() else []
+    if len(starts) != 1:
+        raise FileNotFoundError(f"{folder}: expected one start-time folder of probes, found {len(starts)}")
+    t, values = read_probes(starts[0] / field, shape[0] * shape[1], width)
+    if t.size < 2:
+        raise ValueError(f"{starts[0] / field}: fewer than two probed times")
+    steps = np.diff(t)
+    if np.max(np.abs(steps - interval)) > TIME_TOLERANCE * max(1.0, float(t[-1])):
+        raise ValueError(f"{starts[0] / field}: probed times are not every {interval} s "
+                         f"(steps {steps.min():.6g} .. {steps.max():.6g} s)")
+    return t, values.reshape(t.size, *shape, width)
 
 
 def export_kinematics(case_dir: Path, case: Case, out_path: Path) -> Kinematics:
     """Assemble the sampled fields of the wave run in ``case_dir`` into ``out_path`` (npz)."""
     case_dir, out_path = Path(case_dir), Path(out_path)
     info = WaveCase.load(case_dir)
-    xs, zs = np.asarray(info.sample_x), np.asarray(info.sample_z)
+    xs, zs, probe_z = (np.asarray(v) for v in (info.sample_x, info.sample_z, info.probe_z))
     gx, gz = np.asarray(info.gauge_x), np.asarray(info.gauge_z)
     root = case_dir / "postProcessing"
-    times = _sampled_times(root / KINEMATICS_SET, info.export_interval)
-    t = np.array([tt for tt, _ in times])
+    interval = info.export_interval
+    t, U = _probed(root, KINEMATICS_PROBES, "U", (probe_z.size, xs.size), 3, interval)
+    _, alpha = _probed(root, KINEMATICS_PROBES, "alpha.water", (probe_z.size, xs.size), 1, interval)
     # From the frame before full waves on, so that dU/dt is a central difference at the record's first frame.
     full = max(int(np.searchsorted(t, case.full_waves_time - 1e-9)) - 1, 0)
-    times, t = times[full:], t[full:]
-    U = _series(times, "U", xs, zs, 3)[..., [0, 2]]
-    alpha = np.clip(_series(times, "alpha.water", xs, zs, 1)[..., 0], 0.0, 1.0)
+    t = t[full:]
+    U = onto_heights(U[full:, ..., [0, 2]], probe_z, zs)
+    alpha = np.clip(onto_heights(alpha[full:, ..., 0], probe_z, zs), 0.0, 1.0)
     dUdt = time_derivative(U, t)
     first, per_period, periods = record_window(t, case.waves.record_period, case.full_waves_time)
     U, dUdt, alpha = (phase_average(v, first, per_period, periods) for v in (U, dUdt, alpha))
     drift = record_continuity(U, alpha)
     U, dUdt, alpha = remove_drift(U, dUdt, alpha, case.waves.record_period)
     # The gauges keep the whole run (arrival, ramp, every period): what a flume's wave gauges record.
-    surface_times = _sampled_times(root / SURFACE_SET, info.export_interval)
-    columns = _series(surface_times, "alpha.water", gx, gz, 1)
+    eta_t, columns = _probed(root, SURFACE_PROBES, "alpha.water", (gz.size, gx.size), 1, interval)
+    dz = np.diff(np.asarray(info.z_edges))
     kin = Kinematics(
         x=xs,
         z=zs,
@@ -205,9 +219,9 @@ def export_kinematics(case_dir: Path, case: Case, out_path: Path) -> Kinematics:
         alpha=alpha,
         porosity=_grid_porosity(case_dir, info, xs, zs),
         eta_x=gx,
-        eta=surface_elevation(columns[..., 0], gz, case.flume.depth),
+        eta=surface_elevation(columns[..., 0], dz, case.flume.depth),
         drift=drift,
-        eta_t=np.array([tt for tt, _ in surface_times]),
+        eta_t=eta_t,
         velocity=info.velocity,
         depth=case.flume.depth,
     )

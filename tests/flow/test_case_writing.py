@@ -14,8 +14,8 @@ from orchestrator.flow.case_writing import (
     ALPHA_SOLVER,
     CASE_INFO,
     ISOADVECTOR,
-    KINEMATICS_SET,
-    SURFACE_SET,
+    KINEMATICS_PROBES,
+    SURFACE_PROBES,
     WaveCase,
     export_grid,
     mound_d50,
@@ -73,18 +73,23 @@ def test_rendered_dictionaries_read_back(tmp_path):
     assert control["maxCo"] == control["maxAlphaCo"] == case.flume.courant
     # the gauges sample throughout; the grid from a hair before a sampling time (so that v1912 samples on the
     # grid) that comes at least one frame before full waves (the record's dU/dt needs it) and not much earlier
-    assert control["functions"][SURFACE_SET]["timeStart"] == 0.0
-    frames = control["functions"][KINEMATICS_SET]["timeStart"] / 0.02
+    assert control["functions"][SURFACE_PROBES]["timeStart"] == 0.0
+    frames = control["functions"][KINEMATICS_PROBES]["timeStart"] / 0.02
     assert 0 < math.ceil(frames) - frames < 1e-4
     assert case.full_waves_time - 0.06 < math.ceil(frames) * 0.02 <= case.full_waves_time - 0.02 + 1e-9
-    for name, x, z in ((KINEMATICS_SET, info.sample_x, info.sample_z), (SURFACE_SET, info.gauge_x, info.gauge_z)):
+    grid = FlumeGrid.from_flume(case.flume)
+    for name, x, z in ((KINEMATICS_PROBES, info.sample_x, info.probe_z), (SURFACE_PROBES, info.gauge_x, info.gauge_z)):
         sampler = control["functions"][name]
+        assert sampler["type"] == "probes"
         assert sampler["writeControl"] == "adjustableRunTime" and sampler["writeInterval"] == 0.02
-        ((_, grid),) = sampler["sets"]
-        assert grid["type"] == "array" and list(grid["pointsDensity"]) == [len(x), 1, len(z)]
-        # arraySet's points are origin + i span / (n + 1), i = 1..n: the first is the first sample point
-        first = np.asarray(grid["origin"]) + np.asarray(grid["spanBox"]) / (np.asarray(grid["pointsDensity"]) + 1)
-        assert np.allclose(first, [x[0], 0.0, z[0]])
+        # row by row at the cells' centres in the flume's centre plane, in a file the function object includes
+        included = (root / "system" / sampler["#include"].strip('"')).read_text()
+        assert included.startswith("probeLocations\n(") and included.endswith(");\n")
+        points = np.loadtxt(included.translate(str.maketrans("()", "  ")).splitlines()[1:-1])
+        assert points.shape == (len(x) * len(z), 3) and np.all(points[:, 1] == 0.0)
+        assert np.array_equal(points[: len(x), 0], x) and np.all(np.isin(points[:, 2], grid.zc))
+    # the probed rows reach the first cell centre above the highest export height
+    assert info.probe_z[-2] < max(info.sample_z) <= info.probe_z[-1] or len(info.probe_z) == grid.nz
     # no mound: kinematics over the whole flume, a gauge in every column
     assert len(info.sample_x) == len(info.gauge_x) == 80 and len(info.sample_z) == 40
     transport = FoamFile(root / "constant" / "transportProperties")
@@ -207,12 +212,15 @@ def test_mound_case_has_zones_drag_and_inertia(tmp_path, form):
 
 
 @pytest.mark.parametrize("grading", [1.0, 4.0])
-def test_sampling_heights_are_as_fine_as_the_cells_at_the_surface(grading):
+def test_export_heights_are_as_fine_as_the_cells_at_the_surface(grading):
     case = make_case(flume={"z_grading": grading})
     grid = FlumeGrid.from_flume(case.flume)
-    heights = export_grid(case, grid).gauge_z
+    sampling = export_grid(case, grid)
+    heights = sampling.z
     spacing = np.diff(heights)
     assert np.allclose(spacing, spacing[0])
+    # the gauges probe whole columns of cells, the kinematics the cells up to the export's top
+    assert np.array_equal(sampling.gauge_z, grid.zc) and np.array_equal(sampling.probe_z, grid.zc)
     surface = grid.dz[int(np.searchsorted(grid.z, case.flume.depth)) - 1]
     if grading == 1.0:
         assert np.allclose(heights, grid.zc, atol=0.05 * surface) and heights.size == grid.nz

@@ -12,10 +12,11 @@ from foamlib import FoamFile
 from orchestrator.case.config import parse_case
 from orchestrator.flow.case_writing import write_wave_case
 from orchestrator.flow.field_export import (
-    _read_set,
     export_kinematics,
+    onto_heights,
     phase_average,
     record_continuity,
+    read_probes,
     record_window,
     remove_drift,
     surface_elevation,
@@ -80,12 +81,26 @@ def test_time_lines_are_parsed():
 
 
 def test_surface_elevation_is_the_water_column_minus_the_depth():
-    z = (np.arange(10) + 0.5) * 0.1          # ten 0.1 m slabs from the bed to 1 m
+    dz = np.r_[np.full(6, 0.1), np.full(4, 0.1)]   # ten 0.1 m cells from the bed to 1 m
     alpha = np.zeros((2, 10, 3))
     alpha[0, :6] = 1.0                        # 0.6 m of water everywhere
     alpha[1, :6, 0], alpha[1, 6, 0] = 1.0, 0.5  # 0.65 m in the first column
-    eta = surface_elevation(alpha, z, depth=0.6)
+    eta = surface_elevation(alpha, dz, depth=0.6)
     assert np.allclose(eta[0], 0.0) and eta[1, 0] == pytest.approx(0.05) and np.allclose(eta[1, 1:], -0.6)
+    # cells of other heights count by their own height
+    graded = surface_elevation(alpha, np.r_[np.full(6, 0.1), np.full(4, 0.2)], depth=0.6)
+    assert graded[1, 0] == pytest.approx(0.1)
+
+
+def test_cell_values_are_interpolated_onto_the_export_heights():
+    z_from = np.array([0.006, 0.018, 0.030, 0.0415])
+    values = np.stack([3.0 * z_from + 1.0, -z_from], axis=-1)[None, :, None, :].repeat(2, axis=2)  # (1, 4, 2, 2)
+    z = np.array([0.0, 0.018, 0.025, 0.05])
+    out = onto_heights(values, z_from, z)
+    assert out.shape == (1, 4, 2, 2)
+    # linear inside, the cells' own value at a centre, held at the ends
+    assert np.allclose(out[0, :, 0, 0], [3 * 0.006 + 1, 3 * 0.018 + 1, 3 * 0.025 + 1, 3 * 0.0415 + 1])
+    assert out[0, 1, 1, 1] == values[0, 1, 1, 1]
 
 
 def test_time_derivative_is_exact_for_a_quadratic():
@@ -158,22 +173,25 @@ def test_record_continuity_is_the_wrap_jump_over_the_water():
     assert record_continuity(U, alpha) == 0.0
 
 
-def test_a_raw_set_file_lands_on_its_grid_and_a_gap_is_named(tmp_path):
-    """OpenFOAM's raw set format ("x \\ty \\tz \\tvalues", in any order) onto the (nz, nx) grid; a grid
-    point the set missed, or an empty file, is an error naming the file (never NaN in the record)."""
-    xs, zs = np.array([0.0, 0.1, 0.2]), np.array([0.05, 0.15])
-    rows = [(x, 0.0, z, 10 * i + k, -k) for k, z in enumerate(zs) for i, x in enumerate(xs)]
-    path = tmp_path / "grid_U.xy"
-    path.write_text("".join(" \t".join(f"{v:.8g}" for v in row) + "\n" for row in reversed(rows)))
-    grid = _read_set(path, xs, zs, 2)
-    assert grid.shape == (2, 3, 2)
-    assert np.array_equal(grid[..., 0], [[0, 10, 20], [1, 11, 21]]) and np.array_equal(grid[1, :, 1], [-1, -1, -1])
-    path.write_text("".join(" \t".join(f"{v:.8g}" for v in row) + "\n" for row in rows[1:]))
-    with pytest.raises(ValueError, match="grid_U.xy: 1 of 6 grid points not sampled"):
-        _read_set(path, xs, zs, 2)
-    path.write_text("")
-    with pytest.raises(ValueError, match="grid_U.xy: an empty sampled field"):
-        _read_set(path, xs, zs, 2)
+def test_a_probes_file_is_read_and_a_missed_probe_is_named(tmp_path):
+    """OpenFOAM's probes format ("# Probe i (x y z)" lines, then a row per time, vectors in parentheses) into
+    (times, values (nt, count, width)); a probe outside the mesh, a short or an empty file is an error naming
+    the file (never NaN in the record)."""
+    header = "# Probe 0 (0 0 0.05)\n# Probe 1 (0.1 0 0.05)\n#  Probe  0  1\n#  Time\n"
+    path = tmp_path / "U"
+    path.write_text(header + "  0.02  (1 2 3)  (4 5 6)\n  0.04  (7 8 9)  (10 11 12)\n")
+    t, values = read_probes(path, 2, 3)
+    assert np.array_equal(t, [0.02, 0.04]) and values.shape == (2, 2, 3)
+    assert np.array_equal(values[1, 1], [10, 11, 12])
+    path.write_text(header + "  0.02  (1 2 3)\n")
+    with pytest.raises(ValueError, match="U: 3 values a row, expected 2 probes of 3"):
+        read_probes(path, 2, 3)
+    path.write_text(header.replace("(0.1 0 0.05)", "(9 0 0.05)  # Not Found") + "  0.02  (1 2 3)\n")
+    with pytest.raises(ValueError, match="U: 1 of 2 probes lie in no cell"):
+        read_probes(path, 2, 3)
+    path.write_text(header)
+    with pytest.raises(ValueError, match="U: an empty probed field"):
+        read_probes(path, 2, 3)
 
 
 @pytest.mark.slow
