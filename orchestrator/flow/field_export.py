@@ -177,14 +177,19 @@ def _probed(root: Path, name: str, field: str, shape: tuple[int, int], width: in
     starts = sorted(folder.iterdir()) if folder.is_dir() else []
     if len(starts) != 1:
         raise FileNotFoundError(f"{folder}: expected one start-time folder of probes, found {len(starts)}")
-    t, values = read_probes(starts[0] / field, shape[0] * shape[1], width)
-    if t.size < 2:
-        raise ValueError(f"{starts[0] / field}: fewer than two probed times")
-    steps = np.diff(t)
-    if np.max(np.abs(steps - interval)) > TIME_TOLERANCE * max(1.0, float(t[-1])):
-        raise ValueError(f"{starts[0] / field}: probed times are not every {interval} s "
-                         f"(steps {steps.min():.6g} .. {steps.max():.6g} s)")
-    return t, values.reshape(t.size, *shape, width)
+    path = starts[0] / field
+    written, values = read_probes(path, shape[0] * shape[1], width)
+    if written.size < 2:
+        raise ValueError(f"{path}: fewer than two probed times")
+    # The probes write their times to writePrecision digits only; the steps land on the multiples k * interval
+    # exactly (adjustableRunTime), so those are the times.
+    k = np.rint(written / interval)
+    off = np.abs(written - k * interval).max()
+    if off > TIME_TOLERANCE * max(1.0, float(written[-1])) or np.any(np.diff(k) != 1):
+        steps = np.diff(written)
+        raise ValueError(f"{path}: probed times are not every {interval} s "
+                         f"(steps {steps.min():.6g} .. {steps.max():.6g} s, {off:.3g} s off the multiples)")
+    return k * interval, values.reshape(written.size, *shape, width)
 
 
 def export_kinematics(case_dir: Path, case: Case, out_path: Path) -> Kinematics:

@@ -109,8 +109,8 @@ def wave_step(case: Case, porosity: np.ndarray, folder: Path, ranks: int, show_p
     """A stage's ``waves`` step into ``folder``: the OpenFOAM case over ``porosity``, its run on ``ranks`` and the
     kinematics record (RunLayout.KINEMATICS); warns (naming ``label``) when the record is not yet steady.
 
-    Once the record is written, the sampling function objects' raw output (``openfoam/postProcessing``, text files
-    of every sampled time: 1-2 GB for an 80 s sea) is removed: the record holds what the run sampled. ``cancel``
+    Once the record is written, the probes' raw output (``openfoam/postProcessing``, text files of every probed
+    time: 0.5-1 GB for an 80 s sea) is removed: the record holds what the run sampled. ``cancel``
     set stops the run (:func:`orchestrator.runtime.environment.run_logged`)."""
     info = write_wave_case(case, folder / "openfoam", porosity)
     run_wave_case(folder / "openfoam", ranks=ranks, progress=show_progress, cancel=cancel)

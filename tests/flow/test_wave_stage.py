@@ -12,6 +12,7 @@ from foamlib import FoamFile
 from orchestrator.case.config import parse_case
 from orchestrator.flow.case_writing import write_wave_case
 from orchestrator.flow.field_export import (
+    _probed,
     export_kinematics,
     onto_heights,
     phase_average,
@@ -192,6 +193,20 @@ def test_a_probes_file_is_read_and_a_missed_probe_is_named(tmp_path):
     path.write_text(header)
     with pytest.raises(ValueError, match="U: an empty probed field"):
         read_probes(path, 2, 3)
+
+
+def test_probed_times_are_the_multiples_of_the_interval_the_steps_landed_on(tmp_path):
+    """The probes write their times to 8 digits; an interval of T / 20 is no short decimal, and the record's
+    period must still be a whole number of its steps."""
+    interval = 2.6394553008015906 / 20
+    folder = tmp_path / "kinematics" / "0"
+    folder.mkdir(parents=True)
+    rows = "".join(f"{k * interval:.8g}  0.5\n" for k in range(100, 140))
+    (folder / "alpha.water").write_text("# Probe 0 (0 0 0.05)\n#  Probe  0\n#  Time\n" + rows)
+    t, values = _probed(tmp_path, "kinematics", "alpha.water", (1, 1), 1, interval)
+    assert np.array_equal(t, np.arange(100, 140) * interval) and values.shape == (40, 1, 1, 1)
+    with pytest.raises(ValueError, match="probed times are not every"):
+        _probed(tmp_path, "kinematics", "alpha.water", (1, 1), 1, interval * 1.001)
 
 
 @pytest.mark.slow
