@@ -339,7 +339,7 @@ def _set_control(case: Case, case_dir: Path, sampling: ExportGrid) -> None:
     control["functions"] = {
         name: {
             # probes read the cells' own values; sets interpolating at the same points cost a demo wave run
-            # a third more wall time than probes did
+            # about a tenth more wall time than probes did
             "type": "probes",
             "libs": ["sampling"],
             # adjustableRunTime makes the time step land on every sampling time exactly

@@ -38,9 +38,8 @@ lies in.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import io
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -50,7 +49,7 @@ from orchestrator.flow.case_writing import KINEMATICS_PROBES, POROSITY_FILE, SUR
 from orchestrator.flow.kinematics import Kinematics
 
 TIME_TOLERANCE = 1e-6
-"""Relative tolerance on the spacing of the sampling times (they are written at exact multiples)."""
+"""Relative tolerance of a probed time off its multiple of the export interval (written to 8 digits)."""
 
 
 def surface_elevation(alpha: np.ndarray, dz: np.ndarray, depth: float) -> np.ndarray:
@@ -156,7 +155,7 @@ def read_probes(path: Path, count: int, width: int) -> tuple[np.ndarray, np.ndar
     missed = text.count("# Not Found")
     if missed:
         raise ValueError(f"{path}: {missed} of {count} probes lie in no cell of the mesh")
-    # pandas' C parser reads the probes' rows ~2x faster than np.fromstring; parentheses become spaces
+    # pandas' C parser reads the rows once the vectors' parentheses are spaces
     try:
         data = pd.read_csv(io.StringIO(text.translate(_PARENTHESES)), sep=r"\s+", header=None, comment="#",
                            dtype=np.float64, engine="c").to_numpy()
